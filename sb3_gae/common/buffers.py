@@ -1,0 +1,287 @@
+"""
+λ-return rollout buffers: GAE(γ, λ) advantages (paper §3, Eq. 16) and value targets with their own λ_v
+(Eq. 25 for λ_v = 1, the TD(λ) target of the §5 footnote for λ_v < 1).
+
+Boundaries follow SB3's ``collect_rollouts`` conventions:
+
+- ``episode_starts[t + 1] = 1`` means step t ended its episode: the sums stop there;
+- a time-limit truncation is bootstrapped *by the collector*, which adds γ V(s_T) to the last reward
+  of the episode, so the buffer does not bootstrap it a second time;
+- the rollout's last step bootstraps with V of the next observation (``last_values``), unless the
+  episode ended there (``dones``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
+
+__all__ = [
+    "ADVANTAGE_ESTIMATORS",
+    "LambdaReturnDictRolloutBuffer",
+    "LambdaReturnRolloutBuffer",
+    "NonFiniteError",
+    "discounted_reward_to_go",
+    "lambda_return_advantages",
+    "time_dependent_baseline",
+]
+
+ADVANTAGE_ESTIMATORS = ("gae", "no_value_function")
+
+
+class NonFiniteError(ValueError):
+    """A NaN or an infinity reached the rollout data; the message says which array and where."""
+
+
+def _check_finite(name: str, array: np.ndarray, origin: str) -> None:
+    if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array).all():
+        bad = np.argwhere(~np.isfinite(array))[0]
+        where = ", ".join(f"{axis}={int(i)}" for axis, i in zip(("step", "env", "dim"), bad, strict=False))
+        raise NonFiniteError(
+            f"Non-finite {name} in the rollout buffer at ({where}): {array[tuple(bad)]!r}. "
+            f"They come from {origin}. Training stopped before any parameter was updated; "
+            "wrap the environment in `VecCheckNan` to find the step that produced it."
+        )
+
+
+def lambda_return_advantages(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    episode_starts: np.ndarray,
+    last_values: np.ndarray,
+    dones: np.ndarray,
+    gamma: float,
+    lam: float,
+) -> np.ndarray:
+    """
+    Â_t = Σ_l (γλ)^l δ_t+l with δ_t = r_t + γ V(s_t+1) − V(s_t) (Eq. 16), by the backward recursion
+    Â_t = δ_t + γλ (1 − done_t) Â_t+1, vectorised over environments.
+
+    λ = 0 gives δ_t (Eq. 21); λ = 1 gives the bootstrapped discounted return minus V(s_t) (Eq. 19).
+
+    :param rewards: (n_steps, n_envs)
+    :param values: V(s_t), (n_steps, n_envs)
+    :param episode_starts: 1 where s_t is the first state of an episode, (n_steps, n_envs)
+    :param last_values: V of the observation after the last step, (n_envs,)
+    :param dones: whether the last step ended its episode, (n_envs,)
+    :param gamma: discount γ
+    :param lam: λ
+    :return: advantages, (n_steps, n_envs), float64
+    """
+    n_steps = rewards.shape[0]
+    rewards64 = rewards.astype(np.float64)
+    values64 = values.astype(np.float64)
+    # next_non_terminal[t] = 0 if step t ended an episode
+    next_non_terminal = np.empty_like(values64)
+    next_non_terminal[:-1] = 1.0 - episode_starts[1:]
+    next_non_terminal[-1] = 1.0 - dones.astype(np.float64)
+    next_values = np.empty_like(values64)
+    next_values[:-1] = values64[1:]
+    next_values[-1] = last_values
+    deltas = rewards64 + gamma * next_values * next_non_terminal - values64
+    decay = gamma * lam * next_non_terminal
+    advantages = np.empty_like(values64)
+    last = np.zeros(rewards.shape[1:], dtype=np.float64)
+    for step in reversed(range(n_steps)):
+        last = deltas[step] + decay[step] * last
+        advantages[step] = last
+    return advantages
+
+
+def discounted_reward_to_go(rewards: np.ndarray, episode_starts: np.ndarray, dones: np.ndarray, gamma: float) -> np.ndarray:
+    """
+    Σ_l γ^l r_t+l up to the end of the episode or of the rollout, without any value function
+    (the λ = 1 recursion with V ≡ 0).
+
+    :param rewards: (n_steps, n_envs)
+    :param episode_starts: (n_steps, n_envs)
+    :param dones: (n_envs,)
+    :param gamma: discount γ
+    :return: (n_steps, n_envs), float64
+    """
+    zeros = np.zeros_like(rewards, dtype=np.float64)
+    return lambda_return_advantages(rewards, zeros, episode_starts, zeros[0], dones, gamma, 1.0)
+
+
+def time_dependent_baseline(returns: np.ndarray, timesteps: np.ndarray) -> np.ndarray:
+    """
+    The paper's "no value function" baseline: b(t) = mean of the returns of the batch at the same
+    timestep t of their episode.
+
+    :param returns: (n_steps, n_envs)
+    :param timesteps: index of each sample within its episode, (n_steps, n_envs)
+    :return: b(timesteps), same shape
+    """
+    flat_t = timesteps.reshape(-1).astype(np.int64)
+    sums = np.bincount(flat_t, weights=returns.reshape(-1))
+    counts = np.bincount(flat_t)
+    return (sums / np.maximum(counts, 1))[flat_t].reshape(returns.shape)
+
+
+class _LambdaReturnMixin:
+    """Shared by the Box and Dict buffers: λ-returns, episode timesteps, finite checks."""
+
+    buffer_size: int
+    n_envs: int
+    gamma: float
+    gae_lambda: float
+    rewards: np.ndarray
+    values: np.ndarray
+    episode_starts: np.ndarray
+    advantages: np.ndarray
+    returns: np.ndarray
+    timesteps: np.ndarray
+    pos: int
+
+    def _init_lambda(self, vf_lambda: float | None, advantage_estimator: str) -> None:
+        if advantage_estimator not in ADVANTAGE_ESTIMATORS:
+            raise ValueError(f"advantage_estimator must be one of {ADVANTAGE_ESTIMATORS}, got {advantage_estimator!r}")
+        self.vf_lambda = vf_lambda
+        self.advantage_estimator = advantage_estimator
+
+    def _reset_timesteps(self) -> None:
+        self.timesteps = np.zeros((self.buffer_size, self.n_envs), dtype=np.int64)
+        if not hasattr(self, "_episode_step"):
+            # Carried across rollouts: an episode may continue from one batch into the next.
+            self._episode_step = np.zeros(self.n_envs, dtype=np.int64)
+
+    def _record_timestep(self, episode_start: np.ndarray) -> None:
+        starts = np.asarray(episode_start, dtype=bool).reshape(self.n_envs)
+        self._episode_step[starts] = 0
+        self.timesteps[self.pos] = self._episode_step
+        self._episode_step += 1
+
+    def _observation_arrays(self) -> dict[str, np.ndarray]:
+        raise NotImplementedError
+
+    def compute_returns_and_advantage(self, last_values: th.Tensor, dones: np.ndarray) -> None:
+        """
+        Fill ``advantages`` (GAE(γ, λ), Eq. 16, or the "no value function" estimator) and ``returns``
+        (the value targets: TD(λ_v) λ-returns; λ_v = 1 is the Monte-Carlo target of Eq. 25).
+
+        :param last_values: V of the observation after the last step, one per env
+        :param dones: whether the last step ended its episode, one per env
+        """
+        last = last_values.clone().cpu().numpy().reshape(-1).astype(np.float64)
+        for name, array in self._observation_arrays().items():
+            _check_finite(name, array, "the environment (or an observation wrapper such as VecNormalize)")
+        _check_finite("rewards", self.rewards, "the environment (or a reward wrapper / the timeout bootstrap)")
+        _check_finite("values", self.values, "the value network evaluated during collection")
+        _check_finite("last_values", last[None], "the value network evaluated on the last observation")
+
+        vf_lambda = self.gae_lambda if self.vf_lambda is None else self.vf_lambda
+        if self.advantage_estimator == "no_value_function":
+            # Discounted reward-to-go with the batch-mean return at each timestep as baseline.
+            reward_to_go = discounted_reward_to_go(self.rewards, self.episode_starts, dones, self.gamma)
+            self.advantages = (reward_to_go - time_dependent_baseline(reward_to_go, self.timesteps)).astype(np.float32)
+            self.returns = reward_to_go.astype(np.float32)
+            return
+        advantages = lambda_return_advantages(
+            self.rewards, self.values, self.episode_starts, last, dones, self.gamma, self.gae_lambda
+        )
+        self.advantages = advantages.astype(np.float32)
+        if vf_lambda == self.gae_lambda:
+            target_advantages = advantages
+        else:
+            target_advantages = lambda_return_advantages(
+                self.rewards, self.values, self.episode_starts, last, dones, self.gamma, vf_lambda
+            )
+        # TD(λ_v) target: V_old(s_t) + Σ (γλ_v)^l δ_t+l (§5 footnote); λ_v = 1 telescopes to Eq. 25's return.
+        self.returns = (target_advantages + self.values).astype(np.float32)
+
+
+class LambdaReturnRolloutBuffer(_LambdaReturnMixin, RolloutBuffer):
+    """
+    Rollout buffer with GAE(γ, λ) advantages and TD(λ_v) value targets (paper §3 and §5).
+
+    :param buffer_size: number of steps per environment
+    :param observation_space: observation space
+    :param action_space: action space
+    :param device: PyTorch device
+    :param gae_lambda: λ of the advantages (Eq. 16)
+    :param gamma: discount factor γ
+    :param n_envs: number of parallel environments
+    :param vf_lambda: λ_v of the value targets; 1.0 is the Monte-Carlo target of Eq. 25, ``None`` uses ``gae_lambda``
+    :param advantage_estimator: ``"gae"``, or ``"no_value_function"`` (discounted reward-to-go minus the
+        batch-mean return at the same episode timestep)
+    """
+
+    timesteps: np.ndarray
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1.0,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+        vf_lambda: float | None = 1.0,
+        advantage_estimator: str = "gae",
+    ):
+        self._init_lambda(vf_lambda, advantage_estimator)
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs)
+
+    def reset(self) -> None:
+        super().reset()
+        self._reset_timesteps()
+
+    def add(
+        self,
+        obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        episode_start: np.ndarray,
+        value: th.Tensor,
+        log_prob: th.Tensor,
+    ) -> None:
+        self._record_timestep(episode_start)
+        super().add(obs, action, reward, episode_start, value, log_prob)
+
+    def _observation_arrays(self) -> dict[str, np.ndarray]:
+        return {"observations": self.observations}
+
+
+class LambdaReturnDictRolloutBuffer(_LambdaReturnMixin, DictRolloutBuffer):
+    """
+    Dict-observation twin of :class:`LambdaReturnRolloutBuffer` (same parameters).
+    """
+
+    timesteps: np.ndarray
+
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Dict,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1.0,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+        vf_lambda: float | None = 1.0,
+        advantage_estimator: str = "gae",
+    ):
+        self._init_lambda(vf_lambda, advantage_estimator)
+        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs)
+
+    def reset(self) -> None:
+        super().reset()
+        self._reset_timesteps()
+
+    def add(  # type: ignore[override]
+        self,
+        obs: dict[str, np.ndarray],
+        action: np.ndarray,
+        reward: np.ndarray,
+        episode_start: np.ndarray,
+        value: th.Tensor,
+        log_prob: th.Tensor,
+    ) -> None:
+        self._record_timestep(episode_start)
+        super().add(obs, action, reward, episode_start, value, log_prob)
+
+    def _observation_arrays(self) -> dict[str, np.ndarray]:
+        return {f"observations[{key!r}]": value for key, value in self.observations.items()}

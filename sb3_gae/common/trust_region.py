@@ -1,0 +1,244 @@
+"""
+One trust-region routine for the policy (TRPO, paper §6.1) and the value function (paper §5, Eq. 26).
+
+Both steps solve the same problem with a different model and a different constraint:
+
+    maximise    f(x)          (the surrogate objective, or minus the value regression loss)
+    subject to  c(x) <= eps   (mean KL(pi_old || pi), or mean (V - V_old)^2 / (2 sigma^2))
+
+A quadratic model of the constraint at the current point, c(x0 + s) ~ 1/2 s^T H s, turns it into
+``H s = g`` (g = grad f), solved by conjugate gradient from s = 0 with products ``H v`` only. The step
+is scaled so that 1/2 s^T H s = eps, then a backtracking line search accepts the first point that
+improves f *and* keeps c <= eps. Anything else (a non-positive curvature, a non-finite value, a search
+that finds nothing) restores the parameters bit for bit and says why.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import torch as th
+from torch import nn
+
+__all__ = [
+    "CGResult",
+    "TrustRegionResult",
+    "conjugate_gradient",
+    "flat_grad",
+    "trust_region_step",
+]
+
+
+@dataclass
+class CGResult:
+    """
+    Outcome of :func:`conjugate_gradient`.
+
+    :param x: the approximate solution of ``A x = b``
+    :param residual_norm: ``||b - A x||`` at return
+    :param iterations: number of products ``A p`` taken
+    :param positive_curvature: False if a direction with ``p^T A p <= 0`` (or a non-finite one) was met
+    """
+
+    x: th.Tensor
+    residual_norm: float
+    iterations: int
+    positive_curvature: bool
+
+
+def conjugate_gradient(
+    matvec: Callable[[th.Tensor], th.Tensor],
+    b: th.Tensor,
+    max_iter: int = 10,
+    residual_tol: float = 1e-10,
+) -> CGResult:
+    """
+    Solve ``A x = b`` for a symmetric positive-definite ``A`` known only through ``matvec``
+    (Nocedal & Wright, Algorithm 5.2), starting from ``x0 = 0`` so that the first iterate is the
+    steepest-ascent direction and no random number is drawn.
+
+    Stops after ``max_iter`` products, when ``||r||^2 < residual_tol``, or at the first direction of
+    non-positive curvature, which is reported (``positive_curvature=False``) instead of being used.
+
+    :param matvec: ``v -> A v``
+    :param b: right-hand side (flat vector)
+    :param max_iter: maximum number of products with ``A``
+    :param residual_tol: tolerance on the squared residual norm
+    :return: the solution and its diagnostics
+    """
+    x = th.zeros_like(b)
+    r = b.clone()
+    p = b.clone()
+    rr = th.dot(r, r)
+    iterations = 0
+    positive = True
+    for _ in range(max_iter):
+        if rr < residual_tol:
+            break
+        a_p = matvec(p)
+        iterations += 1
+        p_a_p = th.dot(p, a_p)
+        if not th.isfinite(p_a_p) or p_a_p <= 0:
+            positive = False
+            break
+        alpha = rr / p_a_p
+        x += alpha * p
+        r -= alpha * a_p
+        rr_new = th.dot(r, r)
+        p = r + (rr_new / rr) * p
+        rr = rr_new
+    return CGResult(x=x, residual_norm=float(th.sqrt(rr)), iterations=iterations, positive_curvature=positive)
+
+
+def flat_grad(
+    output: th.Tensor,
+    parameters: Sequence[nn.Parameter],
+    create_graph: bool = False,
+    retain_graph: bool | None = None,
+) -> th.Tensor:
+    """
+    Gradient of a scalar with respect to ``parameters``, flattened into one vector
+    (zeros for parameters the output does not depend on).
+
+    :param output: scalar tensor
+    :param parameters: the parameters to differentiate with respect to
+    :param create_graph: build the graph of the gradient (for second derivatives)
+    :param retain_graph: keep the graph of ``output`` (default: ``create_graph``)
+    :return: the flat gradient
+    """
+    grads = th.autograd.grad(
+        output, list(parameters), create_graph=create_graph, retain_graph=retain_graph, allow_unused=True
+    )
+    return th.cat(
+        [(th.zeros_like(p) if g is None else g).reshape(-1) for g, p in zip(grads, parameters, strict=True)]
+    )
+
+
+@dataclass
+class TrustRegionResult:
+    """
+    Outcome of one :func:`trust_region_step`.
+
+    :param accepted: whether the parameters moved
+    :param reason: ``"accepted"``, ``"non_positive_curvature"``, ``"non_finite"`` or ``"line_search_failed"``
+    :param objective_before: f at the starting point
+    :param objective_after: f at the returned point (equal to ``objective_before`` when rejected)
+    :param constraint: c at the returned point (0 when rejected)
+    :param line_search_steps: number of points the line search evaluated
+    :param step_fraction: fraction of the full step that was accepted (0 when rejected)
+    :param cg_residual: residual norm of the CG solve
+    :param cg_iterations: number of CG products
+    :param quadratic_constraint: 1/2 s^T H s of the full, scaled step (equals eps by construction)
+    """
+
+    accepted: bool
+    reason: str
+    objective_before: float
+    objective_after: float
+    constraint: float
+    line_search_steps: int
+    step_fraction: float
+    cg_residual: float
+    cg_iterations: int
+    quadratic_constraint: float
+
+
+def _set_flat(parameters: Sequence[nn.Parameter], flat: th.Tensor) -> None:
+    start = 0
+    with th.no_grad():
+        for param in parameters:
+            n = param.numel()
+            param.copy_(flat[start : start + n].view_as(param))
+            start += n
+
+
+def trust_region_step(
+    parameters: Sequence[nn.Parameter],
+    gradient: th.Tensor,
+    matvec: Callable[[th.Tensor], th.Tensor],
+    objective_fn: Callable[[], th.Tensor],
+    constraint_fn: Callable[[], th.Tensor],
+    max_constraint: float,
+    objective_before: float,
+    cg_max_steps: int = 15,
+    line_search_shrinking_factor: float = 0.8,
+    line_search_max_iter: int = 10,
+) -> TrustRegionResult:
+    """
+    Take one trust-region step on ``parameters`` (in place).
+
+    The search direction solves ``H s = g`` by conjugate gradient; the full step ``beta * s`` has
+    ``beta = sqrt(2 eps / s^T H s)``, so that the quadratic model of the constraint equals ``eps``
+    (TRPO, Appendix C; paper §5 for the critic). The line search tries ``shrink^k * beta * s`` for
+    ``k = 0 .. max_iter - 1`` and accepts the first point with a finite objective above
+    ``objective_before`` and a finite constraint ``<= eps``.
+
+    :param parameters: the parameters that move (and only these)
+    :param gradient: flat gradient of the objective at the current point
+    :param matvec: ``v -> H v``, the curvature of the constraint (damping included)
+    :param objective_fn: evaluates f at the current parameter values (called under ``no_grad``)
+    :param constraint_fn: evaluates c at the current parameter values (called under ``no_grad``)
+    :param max_constraint: eps, the trust-region size
+    :param objective_before: f at the starting point
+    :param cg_max_steps: maximum number of CG products
+    :param line_search_shrinking_factor: step reduction factor of the backtracking line search
+    :param line_search_max_iter: maximum number of line-search points
+    :return: what happened; on rejection the parameters are bit-identical to the input
+    """
+    cg = conjugate_gradient(matvec, gradient, max_iter=cg_max_steps)
+
+    def rejected(reason: str, steps: int = 0, quad: float = float("nan")) -> TrustRegionResult:
+        return TrustRegionResult(
+            accepted=False,
+            reason=reason,
+            objective_before=objective_before,
+            objective_after=objective_before,
+            constraint=0.0,
+            line_search_steps=steps,
+            step_fraction=0.0,
+            cg_residual=cg.residual_norm,
+            cg_iterations=cg.iterations,
+            quadratic_constraint=quad,
+        )
+
+    if not cg.positive_curvature:
+        return rejected("non_positive_curvature")
+    direction = cg.x
+    if not bool(th.isfinite(direction).all()):
+        return rejected("non_finite")
+    s_h_s = float(th.dot(direction, matvec(direction)))
+    if s_h_s != s_h_s or s_h_s in (float("inf"), float("-inf")):
+        return rejected("non_finite")
+    if s_h_s <= 0.0:
+        return rejected("non_positive_curvature")
+    beta = (2.0 * max_constraint / s_h_s) ** 0.5
+    full_step = beta * direction
+
+    original = [param.detach().clone() for param in parameters]
+    flat_original = th.cat([p.reshape(-1) for p in original])
+    fraction = 1.0
+    with th.no_grad():
+        for k in range(line_search_max_iter):
+            _set_flat(parameters, flat_original + fraction * full_step)
+            objective = float(objective_fn())
+            constraint = float(constraint_fn())
+            finite = objective == objective and constraint == constraint and abs(objective) != float("inf")
+            if finite and constraint <= max_constraint and objective > objective_before:
+                return TrustRegionResult(
+                    accepted=True,
+                    reason="accepted",
+                    objective_before=objective_before,
+                    objective_after=objective,
+                    constraint=constraint,
+                    line_search_steps=k + 1,
+                    step_fraction=fraction,
+                    cg_residual=cg.residual_norm,
+                    cg_iterations=cg.iterations,
+                    quadratic_constraint=0.5 * beta**2 * s_h_s,
+                )
+            fraction *= line_search_shrinking_factor
+        # Nothing acceptable: put every parameter back exactly as it was.
+        for param, value in zip(parameters, original, strict=True):
+            param.copy_(value)
+    return rejected("line_search_failed", steps=line_search_max_iter, quad=0.5 * beta**2 * s_h_s)

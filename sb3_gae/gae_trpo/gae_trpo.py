@@ -1,0 +1,474 @@
+from __future__ import annotations
+
+import copy
+import numbers
+from typing import Any, ClassVar, TypeVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.distributions import Distribution, kl_divergence
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.utils import explained_variance
+from torch import nn
+
+from sb3_gae.common.buffers import (
+    ADVANTAGE_ESTIMATORS,
+    LambdaReturnDictRolloutBuffer,
+    LambdaReturnRolloutBuffer,
+    _LambdaReturnMixin,
+)
+from sb3_gae.common.trust_region import TrustRegionResult, flat_grad, trust_region_step
+from sb3_gae.gae_trpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
+
+SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
+
+# Paper §6.2: two hidden layers of 50 ReLU units, no parameter shared between policy and value function.
+PAPER_POLICY_KWARGS: dict[str, Any] = {
+    "net_arch": {"pi": [50, 50], "vf": [50, 50]},
+    "activation_fn": nn.ReLU,
+    "share_features_extractor": False,
+}
+
+
+def _check_range(
+    name: str, value: Any, low: float, high: float, low_open: bool = False, high_open: bool = False, integer: bool = False
+) -> None:
+    """Raise a ValueError naming ``name`` and its allowed range if ``value`` lies outside it."""
+    kind = numbers.Integral if integer else numbers.Real
+    ok = isinstance(value, kind) and not isinstance(value, bool) and np.isfinite(float(value))
+    if ok:
+        ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
+    if not ok:
+        left = "(" if low_open else "["
+        right = ")" if high_open else "]"
+        what = "an integer" if integer else "a number"
+        raise ValueError(f"{name} must be {what} in {left}{low}, {high}{right}, got {value!r}")
+
+
+def per_state_kl(old: Distribution, new: Distribution) -> th.Tensor:
+    """
+    KL(π_old(·|s) ‖ π(·|s)) of the full action distribution for every state: per-dimension terms
+    (diagonal Gaussian, Bernoulli) are summed, as in the TRPO paper, never averaged.
+
+    :param old: the distribution before the update
+    :param new: the distribution being optimised
+    :return: one KL per state, shape (batch,)
+    """
+    kl = kl_divergence(old, new)
+    return kl.sum(dim=-1) if kl.dim() > 1 else kl
+
+
+def _unique_parameters(modules: list[nn.Module]) -> list[nn.Parameter]:
+    seen: set[int] = set()
+    params: list[nn.Parameter] = []
+    for module in modules:
+        for param in module.parameters():
+            if id(param) not in seen:
+                seen.add(id(param))
+                params.append(param)
+    return params
+
+
+def actor_critic_parameters(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
+    """
+    Split an actor-critic policy's parameters by module: the actor is the policy's features extractor,
+    ``mlp_extractor.policy_net``, ``action_net`` and ``log_std``; the critic is the value features
+    extractor (when not shared), ``mlp_extractor.value_net`` and ``value_net``. A shared features
+    extractor belongs to the actor only, so the critic step never moves what the policy uses.
+
+    :param policy: an SB3 ``ActorCriticPolicy``
+    :return: (actor parameters, critic parameters), disjoint
+    """
+    actor_modules: list[nn.Module] = [policy.pi_features_extractor, policy.action_net]
+    critic_modules: list[nn.Module] = [policy.value_net]
+    for attr, target in (("policy_net", actor_modules), ("value_net", critic_modules)):
+        sub = getattr(policy.mlp_extractor, attr, None)
+        if not isinstance(sub, nn.Module):
+            raise TypeError(
+                f"GAETRPO needs policy.mlp_extractor.{attr} (an nn.Module) to tell actor from critic parameters; "
+                f"{type(policy.mlp_extractor).__name__} has none"
+            )
+        target.append(sub)
+    if not policy.share_features_extractor:
+        critic_modules.append(policy.vf_features_extractor)
+    actor = _unique_parameters(actor_modules)
+    log_std = getattr(policy, "log_std", None)
+    if isinstance(log_std, nn.Parameter):
+        actor.append(log_std)
+    actor_ids = {id(p) for p in actor}
+    critic = [p for p in _unique_parameters(critic_modules) if id(p) not in actor_ids]
+    known = actor_ids | {id(p) for p in critic}
+    unknown = [name for name, p in policy.named_parameters() if id(p) not in known]
+    if unknown:
+        raise TypeError(f"GAETRPO cannot tell whether these policy parameters belong to the actor or the critic: {unknown}")
+    return actor, critic
+
+
+class GAETRPO(OnPolicyAlgorithm):
+    """
+    Trust Region Policy Optimization with Generalized Advantage Estimation and a trust-region value critic
+    (GAE-TRPO)
+
+    Per iteration (paper §5–6): collect a batch, compute GAE(γ, λ) advantages with V_old (Eq. 16) and
+    TD(λ_v) value targets (Eq. 25 for λ_v = 1), take a TRPO policy step (mean KL(π_old‖π) ≤ δ), then the
+    value step of Eq. 26 (mean (V − V_old)² / (2σ²) ≤ ε), both solved by conjugate gradient with the
+    same trust-region routine.
+
+    Paper: https://arxiv.org/abs/1506.02438
+    Code: written for sb3-gae on top of Stable-Baselines3's ``OnPolicyAlgorithm``; the policy step follows
+    sb3-contrib's TRPO (https://github.com/Stable-Baselines-Team/stable-baselines3-contrib).
+
+    :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
+    :param env: The environment to learn from (if registered in Gym, can be str)
+    :param learning_rate: Learning rate of the policy's optimizer; the trust-region steps do not use it
+        (kept so that SB3's machinery and schedules work unchanged)
+    :param n_steps: The number of steps to run for each environment per update
+        (the batch is ``n_steps * n_envs`` transitions)
+    :param gamma: Discount factor γ, in (0, 1]
+    :param gae_lambda: λ of the advantages (Eq. 16), in [0, 1]: 0 is the one-step actor-critic estimator,
+        1 the baselined Monte-Carlo estimator
+    :param vf_lambda: λ_v of the value targets, in [0, 1]: 1.0 is the Monte-Carlo target of Eq. 25 (the paper's
+        choice), below 1 the TD(λ) target of the §5 footnote
+    :param target_kl: δ, the policy trust region: bound on the mean KL(π_old‖π) per state
+    :param cg_max_steps: Maximum number of conjugate-gradient steps of the policy step
+    :param cg_damping: Damping added to the Fisher-vector products
+    :param line_search_shrinking_factor: Step reduction factor of both backtracking line searches, in (0, 1)
+    :param line_search_max_iter: Maximum number of points of both line searches
+    :param vf_target_kl: ε of Eq. 26, the critic trust region: bound on mean (V − V_old)² / (2σ²)
+    :param vf_cg_max_steps: Maximum number of conjugate-gradient steps of the value step
+    :param vf_cg_damping: Damping of the value step: the curvature is (JᵀJ/N + damping·I)/σ²
+    :param normalize_advantage: Whether to standardise the advantages of each batch
+    :param advantage_estimator: ``"gae"``, or ``"no_value_function"``: the paper's baseline without a value
+        function (discounted reward-to-go minus the batch-mean return at the same timestep); the value
+        network is then held at zero and never trained
+    :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
+    :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE (-1: once per rollout)
+    :param rollout_buffer_class: Rollout buffer class; default :class:`LambdaReturnRolloutBuffer`
+        (or its Dict twin)
+    :param rollout_buffer_kwargs: Keyword arguments to pass to the rollout buffer on creation
+    :param stats_window_size: Window size for the rollout logging
+    :param tensorboard_log: the log location for tensorboard (if None, no logging)
+    :param policy_kwargs: additional arguments to be passed to the policy on creation; defaults to the
+        paper's networks (two hidden layers of 50 ReLU units, separate policy and value networks)
+    :param verbose: the verbosity level: 0 no output, 1 info, 2 debug
+    :param seed: Seed for the pseudo random generators
+    :param device: Device (cpu, cuda, ...) on which the code should be run
+    :param monitor_wrapper: When creating an environment, whether to wrap it in a Monitor wrapper
+    :param _init_setup_model: Whether or not to build the network at the creation of the instance
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        "MlpPolicy": MlpPolicy,
+        "CnnPolicy": CnnPolicy,
+        "MultiInputPolicy": MultiInputPolicy,
+    }
+    rollout_buffer: LambdaReturnRolloutBuffer | LambdaReturnDictRolloutBuffer  # type: ignore[assignment]
+
+    def __init__(
+        self,
+        policy: str | type[ActorCriticPolicy],
+        env: GymEnv | str,
+        learning_rate: float | Schedule = 1e-3,
+        n_steps: int = 2048,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.96,
+        vf_lambda: float = 1.0,
+        target_kl: float = 0.01,
+        cg_max_steps: int = 15,
+        cg_damping: float = 0.1,
+        line_search_shrinking_factor: float = 0.8,
+        line_search_max_iter: int = 10,
+        vf_target_kl: float = 0.05,
+        vf_cg_max_steps: int = 15,
+        vf_cg_damping: float = 1e-3,
+        normalize_advantage: bool = True,
+        advantage_estimator: str = "gae",
+        use_sde: bool = False,
+        sde_sample_freq: int = -1,
+        rollout_buffer_class: type[RolloutBuffer] | None = None,
+        rollout_buffer_kwargs: dict[str, Any] | None = None,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        monitor_wrapper: bool = True,
+        _init_setup_model: bool = True,
+    ):
+        _check_range("n_steps", n_steps, 1, np.inf, integer=True)
+        _check_range("gamma", gamma, 0.0, 1.0, low_open=True)
+        _check_range("gae_lambda", gae_lambda, 0.0, 1.0)
+        _check_range("vf_lambda", vf_lambda, 0.0, 1.0)
+        _check_range("target_kl", target_kl, 0.0, np.inf, low_open=True, high_open=True)
+        _check_range("vf_target_kl", vf_target_kl, 0.0, np.inf, low_open=True, high_open=True)
+        _check_range("cg_max_steps", cg_max_steps, 1, np.inf, integer=True)
+        _check_range("vf_cg_max_steps", vf_cg_max_steps, 1, np.inf, integer=True)
+        _check_range("cg_damping", cg_damping, 0.0, np.inf, high_open=True)
+        _check_range("vf_cg_damping", vf_cg_damping, 0.0, np.inf, high_open=True)
+        _check_range("line_search_shrinking_factor", line_search_shrinking_factor, 0.0, 1.0, low_open=True, high_open=True)
+        _check_range("line_search_max_iter", line_search_max_iter, 1, np.inf, integer=True)
+        if advantage_estimator not in ADVANTAGE_ESTIMATORS:
+            raise ValueError(f"advantage_estimator must be one of {ADVANTAGE_ESTIMATORS}, got {advantage_estimator!r}")
+        if rollout_buffer_class is not None and not issubclass(rollout_buffer_class, _LambdaReturnMixin):
+            if vf_lambda != gae_lambda or advantage_estimator != "gae":
+                raise ValueError(
+                    f"rollout_buffer_class={rollout_buffer_class.__name__} computes value targets with λ_v = gae_lambda "
+                    "and only the GAE estimator; pass a LambdaReturnRolloutBuffer subclass to use "
+                    f"vf_lambda={vf_lambda} / advantage_estimator={advantage_estimator!r}"
+                )
+        policy_kwargs = {**PAPER_POLICY_KWARGS, **(policy_kwargs or {})}
+
+        super().__init__(
+            policy,
+            env,
+            learning_rate=learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=0.0,  # no entropy bonus in TRPO
+            vf_coef=0.0,  # the value function has its own step
+            max_grad_norm=0.0,
+            use_sde=use_sde,
+            sde_sample_freq=sde_sample_freq,
+            rollout_buffer_class=rollout_buffer_class,
+            rollout_buffer_kwargs=rollout_buffer_kwargs,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            monitor_wrapper=monitor_wrapper,
+            policy_kwargs=policy_kwargs,
+            verbose=verbose,
+            device=device,
+            seed=seed,
+            _init_setup_model=False,
+            supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
+        )
+        self.vf_lambda = vf_lambda
+        self.target_kl = target_kl
+        self.cg_max_steps = cg_max_steps
+        self.cg_damping = cg_damping
+        self.line_search_shrinking_factor = line_search_shrinking_factor
+        self.line_search_max_iter = line_search_max_iter
+        self.vf_target_kl = vf_target_kl
+        self.vf_cg_max_steps = vf_cg_max_steps
+        self.vf_cg_damping = vf_cg_damping
+        self.normalize_advantage = normalize_advantage
+        self.advantage_estimator = advantage_estimator
+        self.policy_step_failures = 0
+        self.vf_step_failures = 0
+
+        if self.env is not None and normalize_advantage and self.env.num_envs * n_steps < 2:
+            raise ValueError(
+                f"n_steps * n_envs must be at least 2 to normalize the advantages, got n_steps={n_steps}, "
+                f"n_envs={self.env.num_envs}"
+            )
+        if _init_setup_model:
+            self._setup_model()
+
+    def _setup_model(self) -> None:
+        if self.rollout_buffer_class is None:
+            if isinstance(self.observation_space, spaces.Dict):
+                self.rollout_buffer_class = LambdaReturnDictRolloutBuffer
+            else:
+                self.rollout_buffer_class = LambdaReturnRolloutBuffer
+        if issubclass(self.rollout_buffer_class, _LambdaReturnMixin):
+            self.rollout_buffer_kwargs = {
+                "vf_lambda": self.vf_lambda,
+                "advantage_estimator": self.advantage_estimator,
+                **self.rollout_buffer_kwargs,
+            }
+        super()._setup_model()
+        self._actor_params, self._critic_params = actor_critic_parameters(self.policy)
+        if self.advantage_estimator == "no_value_function":
+            # No value function: V ≡ 0 exactly (so the timeout bootstrap adds nothing) and never trained.
+            with th.no_grad():
+                for param in self.policy.value_net.parameters():
+                    param.zero_()
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_actor_params", "_critic_params"]
+
+    def set_parameters(self, *args: Any, **kwargs: Any) -> None:
+        super().set_parameters(*args, **kwargs)
+        # load() rebuilds the policy: split its (new) parameters again.
+        self._actor_params, self._critic_params = actor_critic_parameters(self.policy)
+
+    # ------------------------------------------------------------------ policy step (§6.1)
+    def _policy_step(
+        self, observations: th.Tensor | dict[str, th.Tensor], actions: th.Tensor, old_log_prob: th.Tensor, advantages: th.Tensor
+    ) -> TrustRegionResult:
+        params = self._actor_params
+        with th.no_grad():
+            # SB3 distributions are re-parametrised in place by every get_distribution() call: keep a copy.
+            old_distribution = copy.copy(self.policy.get_distribution(observations))
+
+        def surrogate() -> th.Tensor:
+            distribution = self.policy.get_distribution(observations)
+            ratio = th.exp(distribution.log_prob(actions) - old_log_prob)
+            return (advantages * ratio).mean()
+
+        def mean_kl() -> th.Tensor:
+            return per_state_kl(old_distribution, self.policy.get_distribution(observations)).mean()
+
+        distribution = self.policy.get_distribution(observations)
+        objective = (advantages * th.exp(distribution.log_prob(actions) - old_log_prob)).mean()
+        kl = per_state_kl(old_distribution, distribution).mean()
+        gradient = flat_grad(objective, params, retain_graph=True)
+        grad_kl = flat_grad(kl, params, create_graph=True)
+
+        def fisher_vector_product(vector: th.Tensor) -> th.Tensor:
+            # Hessian of the mean KL at θ_old = the average Fisher information matrix (TRPO, §6.1 of the paper).
+            return flat_grad(th.dot(grad_kl, vector), params, retain_graph=True) + self.cg_damping * vector
+
+        return trust_region_step(
+            params,
+            gradient.detach(),
+            fisher_vector_product,
+            objective_fn=surrogate,
+            constraint_fn=mean_kl,
+            max_constraint=self.target_kl,
+            objective_before=float(objective),
+            cg_max_steps=self.cg_max_steps,
+            line_search_shrinking_factor=self.line_search_shrinking_factor,
+            line_search_max_iter=self.line_search_max_iter,
+        )
+
+    # ------------------------------------------------------------------ value step (§5, Eq. 26)
+    def _value_step(self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor) -> tuple[TrustRegionResult, float]:
+        params = self._critic_params
+        n = targets.shape[0]
+        with th.no_grad():
+            values_old = self.policy.predict_values(observations).flatten()
+            sigma2 = float(th.mean((values_old - targets) ** 2))
+            loss_before = sigma2  # the loss at φ_old is σ² itself (mean squared error)
+        if not sigma2 > 1e-12 * max(1.0, float(th.mean(targets**2))):
+            return (
+                TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan")),
+                sigma2,
+            )
+
+        def negative_loss() -> th.Tensor:
+            return -th.mean((self.policy.predict_values(observations).flatten() - targets) ** 2)
+
+        def constraint() -> th.Tensor:
+            values = self.policy.predict_values(observations).flatten()
+            return th.mean((values - values_old) ** 2) / (2.0 * sigma2)
+
+        values = self.policy.predict_values(observations).flatten()
+        gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=True)
+        # Gauss–Newton products H v = (JᵀJ/N + damping·I) v / σ², J = ∂V/∂φ on the batch: J v by the
+        # double-backward trick (u ↦ Jᵀu is linear in u), Jᵀ(Jv) by one more backward pass.
+        dummy = th.zeros_like(values, requires_grad=True)
+        jt_dummy = flat_grad(th.dot(values, dummy), params, create_graph=True, retain_graph=True)
+
+        def gauss_newton_product(vector: th.Tensor) -> th.Tensor:
+            (j_v,) = th.autograd.grad(th.dot(jt_dummy, vector), dummy, retain_graph=True)
+            jt_j_v = flat_grad(th.dot(values, j_v.detach()), params, retain_graph=True)
+            return (jt_j_v / n + self.vf_cg_damping * vector) / sigma2
+
+        result = trust_region_step(
+            params,
+            gradient.detach(),
+            gauss_newton_product,
+            objective_fn=negative_loss,
+            constraint_fn=constraint,
+            max_constraint=self.vf_target_kl,
+            objective_before=-loss_before,
+            cg_max_steps=self.vf_cg_max_steps,
+            line_search_shrinking_factor=self.line_search_shrinking_factor,
+            line_search_max_iter=self.line_search_max_iter,
+        )
+        return result, sigma2
+
+    def train(self) -> None:
+        """
+        One policy iteration on the collected batch: the TRPO policy step, then the trust-region value step.
+        """
+        self.policy.set_training_mode(True)
+        self._update_learning_rate(self.policy.optimizer)
+        buffer = self.rollout_buffer
+        data = next(buffer.get(batch_size=None))
+        actions = data.actions
+        if isinstance(self.action_space, spaces.Discrete):
+            actions = actions.long().flatten()
+
+        raw_advantages = data.advantages
+        advantages = raw_advantages
+        if self.normalize_advantage:
+            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+        policy_result = self._policy_step(data.observations, actions, data.old_log_prob, advantages)
+        if not policy_result.accepted:
+            self.policy_step_failures += 1
+            self._log_failure("policy", policy_result)
+
+        explained_var = explained_variance(buffer.values.flatten(), buffer.returns.flatten())
+        if self.advantage_estimator == "no_value_function":
+            value_result, sigma2 = None, float("nan")
+            explained_var_after = explained_var
+        else:
+            value_result, sigma2 = self._value_step(data.observations, data.returns)
+            if not value_result.accepted:
+                self.vf_step_failures += 1
+                self._log_failure("value", value_result)
+            with th.no_grad():
+                values_after = self.policy.predict_values(data.observations).flatten().cpu().numpy()
+            explained_var_after = explained_variance(values_after, data.returns.cpu().numpy())
+
+        self._n_updates += 1
+        record = self.logger.record
+        # sb3-contrib TRPO's keys first, so TRPO dashboards keep working
+        record("train/policy_objective", policy_result.objective_after)
+        record("train/kl_divergence_loss", policy_result.constraint)
+        record("train/is_line_search_success", float(policy_result.accepted))
+        record("train/explained_variance", explained_var)
+        record("train/policy_objective_before", policy_result.objective_before)
+        record("train/policy_line_search_steps", policy_result.line_search_steps)
+        record("train/policy_step_fraction", policy_result.step_fraction)
+        record("train/policy_cg_residual", policy_result.cg_residual)
+        record("train/policy_step_failures", self.policy_step_failures)
+        record("train/advantage_mean", float(raw_advantages.mean()))
+        record("train/advantage_std", float(raw_advantages.std()))
+        if value_result is not None:
+            record("train/value_loss", -value_result.objective_before)
+            record("train/value_loss_after", -value_result.objective_after)
+            record("train/vf_sigma2", sigma2)
+            record("train/vf_constraint", value_result.constraint)
+            record("train/vf_step_accepted", float(value_result.accepted))
+            record("train/vf_line_search_steps", value_result.line_search_steps)
+            record("train/vf_cg_residual", value_result.cg_residual)
+            record("train/vf_step_failures", self.vf_step_failures)
+            record("train/explained_variance_after", explained_var_after)
+        if hasattr(self.policy, "log_std"):
+            record("train/std", th.exp(self.policy.log_std).mean().item())
+        record("train/n_updates", self._n_updates, exclude="tensorboard")
+
+    def _log_failure(self, which: str, result: TrustRegionResult) -> None:
+        self.logger.record(f"train/{'policy' if which == 'policy' else 'vf'}_step_status", result.reason, exclude="tensorboard")
+        if self.verbose >= 1:
+            print(f"GAETRPO: {which} step rejected ({result.reason}); {which} parameters left unchanged")
+
+    def learn(
+        self: SelfGAETRPO,
+        total_timesteps: int,
+        callback: MaybeCallback = None,
+        log_interval: int = 1,
+        tb_log_name: str = "GAETRPO",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> SelfGAETRPO:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
+
+
+__all__ = ["GAETRPO", "actor_critic_parameters", "per_state_kl"]

@@ -223,7 +223,9 @@ class LambdaReturnRolloutBuffer(_LambdaReturnMixin, RolloutBuffer):
         advantage_estimator: str = "gae",
     ):
         self._init_lambda(vf_lambda, advantage_estimator)
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs)
+        super().__init__(
+            buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs
+        )
 
     def reset(self) -> None:
         super().reset()
@@ -265,7 +267,9 @@ class LambdaReturnDictRolloutBuffer(_LambdaReturnMixin, DictRolloutBuffer):
         advantage_estimator: str = "gae",
     ):
         self._init_lambda(vf_lambda, advantage_estimator)
-        super().__init__(buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs)
+        super().__init__(
+            buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs
+        )
 
     def reset(self) -> None:
         super().reset()

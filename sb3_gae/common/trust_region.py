@@ -25,7 +25,9 @@ __all__ = [
     "CGResult",
     "TrustRegionResult",
     "conjugate_gradient",
+    "fisher_vector_product_fn",
     "flat_grad",
+    "gauss_newton_product_fn",
     "trust_region_step",
 ]
 
@@ -107,12 +109,55 @@ def flat_grad(
     :param retain_graph: keep the graph of ``output`` (default: ``create_graph``)
     :return: the flat gradient
     """
-    grads = th.autograd.grad(
-        output, list(parameters), create_graph=create_graph, retain_graph=retain_graph, allow_unused=True
-    )
-    return th.cat(
-        [(th.zeros_like(p) if g is None else g).reshape(-1) for g, p in zip(grads, parameters, strict=True)]
-    )
+    grads = th.autograd.grad(output, list(parameters), create_graph=create_graph, retain_graph=retain_graph, allow_unused=True)
+    return th.cat([(th.zeros_like(p) if g is None else g).reshape(-1) for g, p in zip(grads, parameters, strict=True)])
+
+
+def fisher_vector_product_fn(
+    mean_kl: th.Tensor, parameters: Sequence[nn.Parameter], damping: float
+) -> Callable[[th.Tensor], th.Tensor]:
+    """
+    ``v -> (F + damping I) v`` with F the Hessian of the mean KL at the old policy, which is the average
+    Fisher information matrix (paper §6.1): the product is the gradient of ``grad(KL) . v``.
+
+    :param mean_kl: mean KL(π_old ‖ π_θ) over the batch, with its graph, evaluated at θ = θ_old
+    :param parameters: the policy parameters
+    :param damping: added multiple of the identity
+    :return: the product function
+    """
+    grad_kl = flat_grad(mean_kl, parameters, create_graph=True)
+
+    def product(vector: th.Tensor) -> th.Tensor:
+        return flat_grad(th.dot(grad_kl, vector), parameters, retain_graph=True) + damping * vector
+
+    return product
+
+
+def gauss_newton_product_fn(
+    values: th.Tensor, parameters: Sequence[nn.Parameter], sigma2: float, damping: float
+) -> Callable[[th.Tensor], th.Tensor]:
+    """
+    ``v -> (JᵀJ / N + damping I) v / σ²`` with ``J = ∂V_φ(s_n)/∂φ`` (N × P): the Gauss–Newton matrix of the
+    critic's constraint in Eq. 26, which is also its exact Hessian at φ_old. ``J v`` comes from the
+    double-backward trick (``u -> Jᵀu`` is linear in ``u``, so its gradient with respect to ``u`` along
+    ``v`` is ``J v``), ``Jᵀ(J v)`` from one more backward pass. No Jacobian is ever formed.
+
+    :param values: V_φ(s_n) for the batch, shape (N,), with its graph
+    :param parameters: the value-function parameters
+    :param sigma2: σ² of Eq. 26
+    :param damping: added multiple of the identity (inside the 1/σ² scaling)
+    :return: the product function
+    """
+    n = values.shape[0]
+    dummy = th.zeros_like(values, requires_grad=True)
+    jt_dummy = flat_grad(th.dot(values, dummy), parameters, create_graph=True, retain_graph=True)
+
+    def product(vector: th.Tensor) -> th.Tensor:
+        (j_v,) = th.autograd.grad(th.dot(jt_dummy, vector), dummy, retain_graph=True)
+        jt_j_v = flat_grad(th.dot(values, j_v.detach()), parameters, retain_graph=True)
+        return (jt_j_v / n + damping * vector) / sigma2
+
+    return product
 
 
 @dataclass
@@ -121,7 +166,8 @@ class TrustRegionResult:
     Outcome of one :func:`trust_region_step`.
 
     :param accepted: whether the parameters moved
-    :param reason: ``"accepted"``, ``"non_positive_curvature"``, ``"non_finite"`` or ``"line_search_failed"``
+    :param reason: ``"accepted"``, ``"zero_gradient"``, ``"non_positive_curvature"``, ``"non_finite"`` or
+        ``"line_search_failed"``
     :param objective_before: f at the starting point
     :param objective_after: f at the returned point (equal to ``objective_before`` when rejected)
     :param constraint: c at the returned point (0 when rejected)
@@ -129,7 +175,7 @@ class TrustRegionResult:
     :param step_fraction: fraction of the full step that was accepted (0 when rejected)
     :param cg_residual: residual norm of the CG solve
     :param cg_iterations: number of CG products
-    :param quadratic_constraint: 1/2 s^T H s of the full, scaled step (equals eps by construction)
+    :param quadratic_constraint: 1/2 s^T H s of the full, scaled step (eps, unless capped by the objective's curvature)
     """
 
     accepted: bool
@@ -164,6 +210,7 @@ def trust_region_step(
     cg_max_steps: int = 15,
     line_search_shrinking_factor: float = 0.8,
     line_search_max_iter: int = 10,
+    objective_curvature_scale: float | None = None,
 ) -> TrustRegionResult:
     """
     Take one trust-region step on ``parameters`` (in place).
@@ -184,9 +231,14 @@ def trust_region_step(
     :param cg_max_steps: maximum number of CG products
     :param line_search_shrinking_factor: step reduction factor of the backtracking line search
     :param line_search_max_iter: maximum number of line-search points
+    :param objective_curvature_scale: if the objective is quadratic with Hessian ``-scale * H`` (the critic:
+        ``scale = 2σ²``), the step is also capped at the maximiser of that quadratic along ``s``, so that with
+        an inactive constraint the step lands on the unconstrained optimum instead of overshooting it;
+        ``None`` (the policy, whose surrogate is linear to first order) takes the full constrained step
     :return: what happened; on rejection the parameters are bit-identical to the input
     """
     cg = conjugate_gradient(matvec, gradient, max_iter=cg_max_steps)
+    zero_gradient = not bool(th.any(gradient != 0))
 
     def rejected(reason: str, steps: int = 0, quad: float = float("nan")) -> TrustRegionResult:
         return TrustRegionResult(
@@ -202,6 +254,8 @@ def trust_region_step(
             quadratic_constraint=quad,
         )
 
+    if zero_gradient:
+        return rejected("zero_gradient")
     if not cg.positive_curvature:
         return rejected("non_positive_curvature")
     direction = cg.x
@@ -213,6 +267,9 @@ def trust_region_step(
     if s_h_s <= 0.0:
         return rejected("non_positive_curvature")
     beta = (2.0 * max_constraint / s_h_s) ** 0.5
+    if objective_curvature_scale is not None:
+        # maximiser of g.(a s) - scale/2 a² sᵀHs along s
+        beta = min(beta, float(th.dot(gradient, direction)) / (objective_curvature_scale * s_h_s))
     full_step = beta * direction
 
     original = [param.detach().clone() for param in parameters]

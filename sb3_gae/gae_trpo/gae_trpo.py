@@ -11,7 +11,7 @@ from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.distributions import Distribution, kl_divergence
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
-from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, Schedule
+from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutBufferSamples, Schedule
 from stable_baselines3.common.utils import explained_variance
 from torch import nn
 
@@ -21,7 +21,13 @@ from sb3_gae.common.buffers import (
     LambdaReturnRolloutBuffer,
     _LambdaReturnMixin,
 )
-from sb3_gae.common.trust_region import TrustRegionResult, flat_grad, trust_region_step
+from sb3_gae.common.trust_region import (
+    TrustRegionResult,
+    fisher_vector_product_fn,
+    flat_grad,
+    gauss_newton_product_fn,
+    trust_region_step,
+)
 from sb3_gae.gae_trpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
@@ -166,7 +172,6 @@ class GAETRPO(OnPolicyAlgorithm):
         "CnnPolicy": CnnPolicy,
         "MultiInputPolicy": MultiInputPolicy,
     }
-    rollout_buffer: LambdaReturnRolloutBuffer | LambdaReturnDictRolloutBuffer  # type: ignore[assignment]
 
     def __init__(
         self,
@@ -214,13 +219,14 @@ class GAETRPO(OnPolicyAlgorithm):
         _check_range("line_search_max_iter", line_search_max_iter, 1, np.inf, integer=True)
         if advantage_estimator not in ADVANTAGE_ESTIMATORS:
             raise ValueError(f"advantage_estimator must be one of {ADVANTAGE_ESTIMATORS}, got {advantage_estimator!r}")
-        if rollout_buffer_class is not None and not issubclass(rollout_buffer_class, _LambdaReturnMixin):
-            if vf_lambda != gae_lambda or advantage_estimator != "gae":
-                raise ValueError(
-                    f"rollout_buffer_class={rollout_buffer_class.__name__} computes value targets with λ_v = gae_lambda "
-                    "and only the GAE estimator; pass a LambdaReturnRolloutBuffer subclass to use "
-                    f"vf_lambda={vf_lambda} / advantage_estimator={advantage_estimator!r}"
-                )
+        custom_buffer = rollout_buffer_class is not None and not issubclass(rollout_buffer_class, _LambdaReturnMixin)
+        if custom_buffer and (vf_lambda != gae_lambda or advantage_estimator != "gae"):
+            assert rollout_buffer_class is not None
+            raise ValueError(
+                f"rollout_buffer_class={rollout_buffer_class.__name__} computes value targets with λ_v = gae_lambda "
+                "and only the GAE estimator; pass a LambdaReturnRolloutBuffer subclass to use "
+                f"vf_lambda={vf_lambda} / advantage_estimator={advantage_estimator!r}"
+            )
         policy_kwargs = {**PAPER_POLICY_KWARGS, **(policy_kwargs or {})}
 
         super().__init__(
@@ -299,7 +305,11 @@ class GAETRPO(OnPolicyAlgorithm):
 
     # ------------------------------------------------------------------ policy step (§6.1)
     def _policy_step(
-        self, observations: th.Tensor | dict[str, th.Tensor], actions: th.Tensor, old_log_prob: th.Tensor, advantages: th.Tensor
+        self,
+        observations: th.Tensor | dict[str, th.Tensor],
+        actions: th.Tensor,
+        old_log_prob: th.Tensor,
+        advantages: th.Tensor,
     ) -> TrustRegionResult:
         params = self._actor_params
         with th.no_grad():
@@ -316,13 +326,10 @@ class GAETRPO(OnPolicyAlgorithm):
 
         distribution = self.policy.get_distribution(observations)
         objective = (advantages * th.exp(distribution.log_prob(actions) - old_log_prob)).mean()
-        kl = per_state_kl(old_distribution, distribution).mean()
         gradient = flat_grad(objective, params, retain_graph=True)
-        grad_kl = flat_grad(kl, params, create_graph=True)
-
-        def fisher_vector_product(vector: th.Tensor) -> th.Tensor:
-            # Hessian of the mean KL at θ_old = the average Fisher information matrix (TRPO, §6.1 of the paper).
-            return flat_grad(th.dot(grad_kl, vector), params, retain_graph=True) + self.cg_damping * vector
+        fisher_vector_product = fisher_vector_product_fn(
+            per_state_kl(old_distribution, distribution).mean(), params, self.cg_damping
+        )
 
         return trust_region_step(
             params,
@@ -331,16 +338,17 @@ class GAETRPO(OnPolicyAlgorithm):
             objective_fn=surrogate,
             constraint_fn=mean_kl,
             max_constraint=self.target_kl,
-            objective_before=float(objective),
+            objective_before=float(objective.detach()),
             cg_max_steps=self.cg_max_steps,
             line_search_shrinking_factor=self.line_search_shrinking_factor,
             line_search_max_iter=self.line_search_max_iter,
         )
 
     # ------------------------------------------------------------------ value step (§5, Eq. 26)
-    def _value_step(self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor) -> tuple[TrustRegionResult, float]:
+    def _value_step(
+        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor
+    ) -> tuple[TrustRegionResult, float]:
         params = self._critic_params
-        n = targets.shape[0]
         with th.no_grad():
             values_old = self.policy.predict_values(observations).flatten()
             sigma2 = float(th.mean((values_old - targets) ** 2))
@@ -360,15 +368,7 @@ class GAETRPO(OnPolicyAlgorithm):
 
         values = self.policy.predict_values(observations).flatten()
         gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=True)
-        # Gauss–Newton products H v = (JᵀJ/N + damping·I) v / σ², J = ∂V/∂φ on the batch: J v by the
-        # double-backward trick (u ↦ Jᵀu is linear in u), Jᵀ(Jv) by one more backward pass.
-        dummy = th.zeros_like(values, requires_grad=True)
-        jt_dummy = flat_grad(th.dot(values, dummy), params, create_graph=True, retain_graph=True)
-
-        def gauss_newton_product(vector: th.Tensor) -> th.Tensor:
-            (j_v,) = th.autograd.grad(th.dot(jt_dummy, vector), dummy, retain_graph=True)
-            jt_j_v = flat_grad(th.dot(values, j_v.detach()), params, retain_graph=True)
-            return (jt_j_v / n + self.vf_cg_damping * vector) / sigma2
+        gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
 
         result = trust_region_step(
             params,
@@ -381,6 +381,8 @@ class GAETRPO(OnPolicyAlgorithm):
             cg_max_steps=self.vf_cg_max_steps,
             line_search_shrinking_factor=self.line_search_shrinking_factor,
             line_search_max_iter=self.line_search_max_iter,
+            # the loss is quadratic in V: its Gauss–Newton Hessian is 2σ² H (Eq. 26's curvature)
+            objective_curvature_scale=2.0 * sigma2,
         )
         return result, sigma2
 
@@ -391,7 +393,7 @@ class GAETRPO(OnPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         buffer = self.rollout_buffer
-        data = next(buffer.get(batch_size=None))
+        data: RolloutBufferSamples = next(buffer.get(batch_size=None))  # type: ignore[assignment]
         actions = data.actions
         if isinstance(self.action_space, spaces.Discrete):
             actions = actions.long().flatten()
@@ -448,7 +450,9 @@ class GAETRPO(OnPolicyAlgorithm):
         record("train/n_updates", self._n_updates, exclude="tensorboard")
 
     def _log_failure(self, which: str, result: TrustRegionResult) -> None:
-        self.logger.record(f"train/{'policy' if which == 'policy' else 'vf'}_step_status", result.reason, exclude="tensorboard")
+        self.logger.record(
+            f"train/{'policy' if which == 'policy' else 'vf'}_step_status", result.reason, exclude="tensorboard"
+        )
         if self.verbose >= 1:
             print(f"GAETRPO: {which} step rejected ({result.reason}); {which} parameters left unchanged")
 

@@ -1,0 +1,43 @@
+# The usual targets. `make run` and `make test` install everything they need first.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+# On the project's build machines this takes the CPU build from local disk; elsewhere use e.g. TORCH=torch.
+TORCH ?= torch==2.13.0
+EXTRAS ?= test
+
+.PHONY: install run test test-all lint format type docs bench
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+
+install: $(BIN)/python
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet "$(TORCH)"
+	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+
+run: install
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/sb3-gae quickstart
+
+test: install
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q
+
+test-all: install
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/python -m pytest -q -m "slow or not slow"
+
+lint:
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+format:
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+type:
+	$(BIN)/mypy
+
+docs:
+	$(BIN)/python -m sphinx -W --keep-going -b html docs docs/_build/html
+
+bench:
+	$(BIN)/python benchmarks/throughput.py

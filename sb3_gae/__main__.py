@@ -1,0 +1,3 @@
+from sb3_gae.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,159 @@
+"""``GaeTARS-v0``: the GAE paper's TARS-like robot (§6.2, Figure 2), 21 state dimensions and 4 actuators."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from gymnasium.utils import EzPickle
+
+from .base import GaeLocomotionEnv, asset_path
+
+__all__ = ["GaeTARSEnv"]
+
+
+class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
+    r"""
+    ## Description
+    The non-humanoid walking task of "High-Dimensional Continuous Control Using Generalized Advantage
+    Estimation" (Schulman, Moritz, Levine, Jordan and Abbeel, 2016, §6.2, Figure 2): a robot inspired
+    by TARS from the film *Interstellar* (2014), of our own design (``gae_envs/assets/gae_tars.xml``).
+    Four upright rectangular blocks (1.0 m tall, 0.16 m deep, 0.09 m wide, 2 kg each) stand side by
+    side and hang through their centres on one shared horizontal axle (along y, 0.5 kg). The axle is the
+    free-floating root; each block turns about it on its own hinge (±90°), driven by its own motor.
+    Blocks touch the floor, not each other. With no action the robot stands on its four block ends.
+    The goal is to move forward (along +x) as fast as possible, with little torque and gentle impacts
+    of the block ends, without collapsing: the design gives no hint of a gait (the paper's policy
+    learned to hop, pushing with the inner blocks and steadying itself with the outer ones).
+
+    ## Action Space
+    ``Box(-1, 1, (4,), float32)``: the motor commands, multiplied by the gear (30 N m) to give the hinge
+    torques. Values outside [-1, 1] are clipped (the actuators' control range).
+
+    | Num | Actuator (hinge)    | Block position (y)  | Gear (N m) |
+    |-----|---------------------|---------------------|------------|
+    | 0   | hinge_outer_left    | +0.15 m             | 30         |
+    | 1   | hinge_inner_left    | +0.05 m             | 30         |
+    | 2   | hinge_inner_right   | −0.05 m             | 30         |
+    | 3   | hinge_outer_right   | −0.15 m             | 30         |
+
+    A positive torque turns the block about +y: its bottom end swings backward (−x), its top forward.
+
+    ## Observation Space
+    ``Box(-inf, inf, (21,), float64)``: the full MuJoCo state, ``qpos`` (11) then ``qvel`` (10), the 21
+    state dimensions of the paper. Nothing is excluded: the x-y position of the axle is observed.
+
+    | Num   | Observation                                                | Unit  |
+    |-------|------------------------------------------------------------|-------|
+    | 0     | axle (root) x position                                     | m     |
+    | 1     | axle y position                                            | m     |
+    | 2     | axle z position (height; the fall criterion)               | m     |
+    | 3-6   | axle orientation quaternion (w, x, y, z)                   |       |
+    | 7     | hinge_outer_left angle (block relative to the axle)        | rad   |
+    | 8     | hinge_inner_left angle                                     | rad   |
+    | 9     | hinge_inner_right angle                                    | rad   |
+    | 10    | hinge_outer_right angle                                    | rad   |
+    | 11-13 | axle linear velocity (x, y, z), world frame                | m/s   |
+    | 14-16 | axle angular velocity (x, y, z), axle frame                | rad/s |
+    | 17-20 | angular velocities of the hinges 7-10, in the same order   | rad/s |
+
+    ## Rewards
+    ``reward = reward_forward + reward_ctrl + reward_impact + reward_alive``, each term in ``info``:
+
+    - ``reward_forward = forward_reward_weight * x_velocity``, with ``x_velocity`` the velocity of the
+      robot's centre of mass along x over the step, (x_com(t + dt) − x_com(t)) / dt (positive forward).
+    - ``reward_ctrl = -ctrl_cost_weight * ‖τ‖²``, τ the 4 hinge torques actually applied (N m).
+    - ``reward_impact = -impact_cost_weight * ‖f‖²``, f the net contact force on each block (normal and
+      friction, N), ‖f‖² summed over the four blocks and averaged over the MuJoCo substeps of the step.
+    - ``reward_alive = alive_reward`` if the new state is not terminal, else 0.
+
+    Defaults: 1·v − 1e-6‖τ‖² − 1e-5‖f‖² + 0.05. The paper gives no TARS coefficients; we start from the
+    original work's four-legged robot, v − 1e-6‖τ‖² − 1e-3‖f‖² + 0.05, and keep all but the impact
+    weight. With forces in newtons, 1e-3 would make quiet standing cost ≈ 2.7 per step, 50 times the
+    alive bonus, so the best policy would be to collapse at once; 1e-5 (the humanoid's weight) makes
+    quiet standing cost ≈ 0.027 (about half the alive bonus, as for the humanoid), while a block
+    landing with the robot's whole weight twice over costs ≈ 0.3. ``info`` also holds ``cost``
+    (= −reward, the paper's cost), ``x_velocity``, ``x_position`` (axle x), ``root_height`` and ``unstable``.
+
+    ## Starting State
+    The reference configuration is the standing pose of the MJCF: every block upright on its lower end,
+    axle at (0, 0, 0.5) m, hinge angles 0, at rest. Uniform noise in [−reset_noise_scale,
+    reset_noise_scale] is added to the axle position, each hinge angle and each velocity; the axle
+    orientation is rotated by a rotation vector drawn from the same cube. With zero action the robot
+    keeps standing for the whole episode.
+
+    ## Episode End
+    ### Termination
+    - the axle height ``qpos[2]`` falls below ``fall_threshold`` (0.3 m: 60 % of the standing 0.5 m; a
+      robot lying flat has its axle at 0.08 m, one with its blocks splayed ±53° at 0.3 m), or
+    - the simulation becomes unstable (NaN/inf state or a MuJoCo bad-qpos/qvel/qacc warning): the step
+      returns the last finite observation, zero forward and impact terms, ``info["unstable"] = True``.
+    ### Truncation
+    After 1000 steps (10 s of simulated time) through ``gym.make``'s ``max_episode_steps``
+    (``gym.make("GaeTARS-v0", max_episode_steps=N)`` changes it).
+
+    ## Arguments
+    ``gym.make("GaeTARS-v0", impact_cost_weight=1e-4, ...)``:
+
+    | Parameter               | Type  | Default            | Description                                             |
+    |-------------------------|-------|--------------------|---------------------------------------------------------|
+    | `xml_file`              | str   | bundled model      | absolute path of the MJCF model                         |
+    | `frame_skip`            | int   | 2                  | MuJoCo steps (0.005 s) per step: control step 0.01 s    |
+    | `forward_reward_weight` | float | 1.0                | weight of the centre-of-mass x velocity                 |
+    | `ctrl_cost_weight`      | float | 1e-6               | weight of ‖τ‖² (N² m²)                                  |
+    | `impact_cost_weight`    | float | 1e-5               | weight of ‖f‖² (N²)                                     |
+    | `alive_reward`          | float | 0.05               | reward per non-terminal step                            |
+    | `fall_threshold`        | float | 0.3                | axle height (m) below which the robot has fallen        |
+    | `terminate_when_fallen` | bool  | True               | whether falling ends the episode                        |
+    | `reset_noise_scale`     | float | 0.02               | half-width of the uniform reset noise                   |
+    | `camera_name`           | str   | "track"            | camera for rgb/depth rendering (tracks the robot)       |
+    | `**kwargs`              |       |                    | ``render_mode``, ``width``, ``height``, ``camera_id``   |
+
+    ## Version History
+    * v0: initial version (sb3-gae 0.1).
+    """
+
+    impact_geoms = (("block_outer_left",), ("block_inner_left",), ("block_inner_right",), ("block_outer_right",))
+    root_body = "axle"
+
+    def __init__(
+        self,
+        xml_file: str = asset_path("gae_tars.xml"),
+        frame_skip: int = 2,
+        forward_reward_weight: float = 1.0,
+        ctrl_cost_weight: float = 1e-6,
+        impact_cost_weight: float = 1e-5,
+        alive_reward: float = 0.05,
+        fall_threshold: float = 0.3,
+        terminate_when_fallen: bool = True,
+        reset_noise_scale: float = 0.02,
+        camera_name: str | None = "track",
+        **kwargs: Any,
+    ) -> None:
+        EzPickle.__init__(
+            self,
+            xml_file=xml_file,
+            frame_skip=frame_skip,
+            forward_reward_weight=forward_reward_weight,
+            ctrl_cost_weight=ctrl_cost_weight,
+            impact_cost_weight=impact_cost_weight,
+            alive_reward=alive_reward,
+            fall_threshold=fall_threshold,
+            terminate_when_fallen=terminate_when_fallen,
+            reset_noise_scale=reset_noise_scale,
+            camera_name=camera_name,
+            **kwargs,
+        )
+        GaeLocomotionEnv.__init__(
+            self,
+            xml_file=xml_file,
+            frame_skip=frame_skip,
+            forward_reward_weight=forward_reward_weight,
+            ctrl_cost_weight=ctrl_cost_weight,
+            impact_cost_weight=impact_cost_weight,
+            alive_reward=alive_reward,
+            fall_threshold=fall_threshold,
+            terminate_when_fallen=terminate_when_fallen,
+            reset_noise_scale=reset_noise_scale,
+            camera_name=camera_name,
+            **kwargs,
+        )

@@ -8,6 +8,7 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.distributions import Distribution, kl_divergence
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
@@ -21,6 +22,7 @@ from sb3_gae.common.buffers import (
     LambdaReturnRolloutBuffer,
     _LambdaReturnMixin,
 )
+from sb3_gae.common.nan_guard import NonFiniteGuard
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
@@ -455,6 +457,17 @@ class GAETRPO(OnPolicyAlgorithm):
         )
         if self.verbose >= 1:
             print(f"GAETRPO: {which} step rejected ({result.reason}); {which} parameters left unchanged")
+
+    def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
+        if isinstance(callback, list):
+            callback = CallbackList(callback)
+        if callback is None:
+            callback = NonFiniteGuard()
+        elif isinstance(callback, BaseCallback):
+            callback = CallbackList([NonFiniteGuard(), callback])
+        else:
+            callback = CallbackList([NonFiniteGuard(), ConvertCallback(callback)])
+        return super()._init_callback(callback, progress_bar)
 
     def learn(
         self: SelfGAETRPO,

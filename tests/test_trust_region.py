@@ -1,0 +1,219 @@
+"""The shared trust-region routine: CG, the curvature products, the critic step and the policy step."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.envs import IdentityEnvBox
+
+from sb3_gae import GAETRPO
+from sb3_gae.common.trust_region import (
+    conjugate_gradient,
+    fisher_vector_product_fn,
+    flat_grad,
+    gauss_newton_product_fn,
+    trust_region_step,
+)
+from sb3_gae.gae_trpo.gae_trpo import per_state_kl
+
+
+def random_spd(n: int, seed: int) -> th.Tensor:
+    gen = th.Generator().manual_seed(seed)
+    m = th.randn(n, n, generator=gen, dtype=th.float64)
+    return m @ m.T + 0.5 * th.eye(n, dtype=th.float64)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_cg_solves_spd_systems(seed):
+    n = 12
+    a = random_spd(n, seed)
+    b = th.randn(n, generator=th.Generator().manual_seed(100 + seed), dtype=th.float64)
+    result = conjugate_gradient(lambda v: a @ v, b, max_iter=3 * n, residual_tol=1e-24)
+    np.testing.assert_allclose(result.x.numpy(), th.linalg.solve(a, b).numpy(), rtol=1e-7, atol=1e-9)
+    assert result.positive_curvature
+    assert result.residual_norm < 1e-8
+
+
+def test_cg_starts_from_zero_and_draws_no_random_numbers():
+    a = random_spd(6, 0)
+    b = th.ones(6, dtype=th.float64)
+    state = th.random.get_rng_state()
+    one_step = conjugate_gradient(lambda v: a @ v, b, max_iter=1)
+    assert th.equal(th.random.get_rng_state(), state)
+    # from x0 = 0 the first iterate is the exact line minimiser along b
+    alpha = (b @ b) / (b @ a @ b)
+    np.testing.assert_allclose(one_step.x.numpy(), (alpha * b).numpy(), rtol=1e-12)
+
+
+def test_cg_reports_non_positive_curvature():
+    a = th.diag(th.tensor([1.0, -2.0, 3.0], dtype=th.float64))
+    result = conjugate_gradient(lambda v: a @ v, th.tensor([0.0, 1.0, 0.0], dtype=th.float64), max_iter=5)
+    assert not result.positive_curvature
+
+
+def tiny_value_net(seed: int = 0) -> th.nn.Module:
+    th.manual_seed(seed)
+    return th.nn.Sequential(th.nn.Linear(3, 4), th.nn.Tanh(), th.nn.Linear(4, 1)).double()
+
+
+def test_gauss_newton_product_matches_explicit_jacobian():
+    net = tiny_value_net()
+    params = list(net.parameters())
+    x = th.randn(7, 3, dtype=th.float64, generator=th.Generator().manual_seed(1))
+    values = net(x).flatten()
+    sigma2, damping = 0.7, 0.01
+    product = gauss_newton_product_fn(values, params, sigma2, damping)
+    # explicit J (N x P), one row per sample
+    rows = [flat_grad(net(x[i : i + 1]).sum(), params) for i in range(x.shape[0])]
+    jac = th.stack(rows)
+    explicit = (jac.T @ jac / x.shape[0] + damping * th.eye(jac.shape[1], dtype=th.float64)) / sigma2
+    for seed in range(3):
+        v = th.randn(jac.shape[1], dtype=th.float64, generator=th.Generator().manual_seed(seed))
+        np.testing.assert_allclose(product(v).numpy(), (explicit @ v).numpy(), rtol=1e-10, atol=1e-12)
+
+
+def test_fisher_product_is_the_kl_hessian():
+    net = th.nn.Linear(2, 3).double()
+    params = list(net.parameters())
+    x = th.randn(5, 2, dtype=th.float64, generator=th.Generator().manual_seed(2))
+    with th.no_grad():
+        old = th.distributions.Categorical(logits=net(x))
+    kl = th.distributions.kl_divergence(old, th.distributions.Categorical(logits=net(x))).mean()
+    product = fisher_vector_product_fn(kl, params, damping=0.0)
+    # explicit Fisher: E_s[ Jᵀ (diag(p) − p pᵀ) J ] for logits z = W x + b
+    p = old.probs
+    fisher = th.zeros(9, 9, dtype=th.float64)
+    for i in range(x.shape[0]):
+        jac = th.zeros(3, 9, dtype=th.float64)
+        for k in range(3):
+            jac[k, 2 * k : 2 * k + 2] = x[i]
+            jac[k, 6 + k] = 1.0
+        m = th.diag(p[i]) - th.outer(p[i], p[i])
+        fisher += jac.T @ m @ jac / x.shape[0]
+    v = th.randn(9, dtype=th.float64, generator=th.Generator().manual_seed(3))
+    np.testing.assert_allclose(product(v).numpy(), (fisher @ v).numpy(), rtol=1e-9, atol=1e-12)
+
+
+def test_rejected_step_leaves_parameters_bit_identical():
+    net = tiny_value_net()
+    params = list(net.parameters())
+    before = [p.detach().clone() for p in params]
+    x = th.randn(10, 3, dtype=th.float64)
+    y = th.randn(10, dtype=th.float64)
+
+    def objective():
+        return -th.mean((net(x).flatten() - y) ** 2)
+
+    grad = flat_grad(objective(), params)
+    # 1. ascent direction of the wrong sign: no point of the search improves the objective
+    result = trust_region_step(
+        params, -grad, lambda v: v, objective, lambda: th.tensor(0.0), 0.1, float(objective().detach()), cg_max_steps=5
+    )
+    assert not result.accepted and result.reason == "line_search_failed"
+    assert all(th.equal(a, b) for a, b in zip(params, before, strict=True))
+    # 2. indefinite curvature
+    result = trust_region_step(params, grad, lambda v: -v, objective, lambda: th.tensor(0.0), 0.1, float(objective().detach()))
+    assert not result.accepted and result.reason == "non_positive_curvature"
+    assert all(th.equal(a, b) for a, b in zip(params, before, strict=True))
+    # 3. a constraint that is never met (non-finite)
+    result = trust_region_step(
+        params, grad, lambda v: v, objective, lambda: th.tensor(float("nan")), 0.1, float(objective().detach())
+    )
+    assert not result.accepted
+    assert all(th.equal(a, b) for a, b in zip(params, before, strict=True))
+
+
+# ----------------------------------------------------------------- the critic step on a real model
+
+
+def model_with_batch(**kwargs):
+    model = GAETRPO("MlpPolicy", IdentityEnvBox(eps=0.5), n_steps=256, seed=0, device="cpu", **kwargs)
+    model.learn(256)  # fills the buffer (and takes one step)
+    data = next(model.rollout_buffer.get(batch_size=None))
+    return model, data
+
+
+def test_critic_step_lowers_loss_and_keeps_constraint():
+    model, data = model_with_batch(vf_target_kl=0.02)
+    obs, targets = data.observations, data.returns * 3.0 + 1.0  # make sure there is something to fit
+    actor_before = [p.detach().clone() for p in model._actor_params]
+    with th.no_grad():
+        v_old = model.policy.predict_values(obs).flatten()
+    result, sigma2 = model._value_step(obs, targets)
+    assert result.accepted
+    with th.no_grad():
+        v_new = model.policy.predict_values(obs).flatten()
+    loss_old = th.mean((v_old - targets) ** 2).item()
+    loss_new = th.mean((v_new - targets) ** 2).item()
+    constraint = (th.mean((v_new - v_old) ** 2) / (2 * sigma2)).item()
+    assert sigma2 == pytest.approx(loss_old, rel=1e-6)
+    assert loss_new < loss_old
+    assert constraint <= 0.02 * (1 + 1e-6)
+    assert result.constraint == pytest.approx(constraint, rel=1e-5)
+    # only value parameters moved
+    assert all(th.equal(a, b) for a, b in zip(model._actor_params, actor_before, strict=True))
+
+
+def test_critic_step_with_huge_trust_region_reaches_least_squares():
+    # V linear in its parameters: no hidden layer, V(s) = w·s + b
+    model, data = model_with_batch(
+        vf_target_kl=1e8, vf_cg_damping=0.0, vf_cg_max_steps=50, policy_kwargs={"net_arch": {"pi": [8], "vf": []}}
+    )
+    obs = data.observations
+    targets = (data.returns * 2.0 - 0.5) + 3.0 * obs[:, 0]
+    result, _ = model._value_step(obs, targets)
+    assert result.accepted
+    assert result.step_fraction == 1.0  # the full (Newton-capped) step, no backtracking
+    design = th.cat([obs, th.ones(obs.shape[0], 1)], dim=1).double()
+    solution = th.linalg.lstsq(design, targets[:, None].double()).solution.flatten()
+    w, b = model.policy.value_net.weight.flatten(), model.policy.value_net.bias
+    np.testing.assert_allclose(th.cat([w, b]).detach().double().numpy(), solution.numpy(), rtol=1e-4, atol=1e-4)
+
+
+def test_critic_step_with_zero_sigma_is_skipped():
+    model, data = model_with_batch()
+    with th.no_grad():
+        targets = model.policy.predict_values(data.observations).flatten()
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    result, sigma2 = model._value_step(data.observations, targets)
+    assert not result.accepted and result.reason == "sigma2_zero" and sigma2 == 0.0
+    assert all(th.equal(a, b) for a, b in zip(model.policy.parameters(), before, strict=True))
+
+
+# ----------------------------------------------------------------- the policy step
+
+
+def test_policy_step_improves_surrogate_within_kl():
+    target_kl = 0.01
+    model, data = model_with_batch(target_kl=target_kl)
+    obs, actions, old_log_prob = data.observations, data.actions, data.old_log_prob
+    adv = (data.advantages - data.advantages.mean()) / data.advantages.std()
+    with th.no_grad():
+        old = model.policy.get_distribution(obs).distribution
+        old_mean, old_std = old.mean.clone(), old.stddev.clone()
+    critic_before = [p.detach().clone() for p in model._critic_params]
+    result = model._policy_step(obs, actions, old_log_prob, adv)
+    assert result.accepted
+    with th.no_grad():
+        new = model.policy.get_distribution(obs)
+        new_mean, new_std = new.distribution.mean, new.distribution.stddev
+        # KL of two diagonal Gaussians, summed over the action dimensions, by its closed form
+        kl = (th.log(new_std / old_std) + (old_std**2 + (old_mean - new_mean) ** 2) / (2 * new_std**2) - 0.5).sum(-1)
+        surrogate = (adv * th.exp(new.log_prob(actions) - old_log_prob)).mean()
+    assert kl.mean().item() <= target_kl * (1 + 1e-5)
+    assert kl.mean().item() == pytest.approx(result.constraint, rel=1e-4)
+    assert kl.mean().item() > 0.1 * target_kl  # the step actually used the trust region
+    assert surrogate.item() > result.objective_before
+    assert all(th.equal(a, b) for a, b in zip(model._critic_params, critic_before, strict=True))
+
+
+def test_per_state_kl_sums_over_action_dimensions():
+    model, data = model_with_batch()
+    dist_a = copy.copy(model.policy.get_distribution(data.observations[:5]))
+    with th.no_grad():
+        model.policy.log_std += 0.3
+    dist_b = model.policy.get_distribution(data.observations[:5])
+    per_dim = th.distributions.kl_divergence(dist_a.distribution, dist_b.distribution)
+    assert per_dim.dim() == 2
+    np.testing.assert_allclose(per_state_kl(dist_a, dist_b).detach().numpy(), per_dim.sum(-1).detach().numpy())

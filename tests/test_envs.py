@@ -1,0 +1,447 @@
+"""The paper's robots (§6.2): GaeHumanoid-v0 and GaeTARS-v0 as registered Gymnasium MuJoCo environments."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before a GL context is made
+
+import pickle
+import subprocess
+import sys
+
+import gae_envs
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+from gae_envs.base import GaeLocomotionEnv
+from gae_envs.humanoid import GaeHumanoidEnv
+from gae_envs.tars import GaeTARSEnv
+from gymnasium.utils.env_checker import check_env
+
+ENV_IDS = ["GaeHumanoid-v0", "GaeTARS-v0"]
+# id -> (class, obs dim, action dim, nq, nv)
+SPECS = {
+    "GaeHumanoid-v0": (GaeHumanoidEnv, 33, 10, 17, 16),
+    "GaeTARS-v0": (GaeTARSEnv, 21, 4, 11, 10),
+}
+REWARD_TERMS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive")
+
+
+def make_unwrapped(env_id: str, **kwargs) -> GaeLocomotionEnv:
+    env = gym.make(env_id, **kwargs).unwrapped
+    assert isinstance(env, GaeLocomotionEnv)
+    return env
+
+
+def zero_action(env: gym.Env) -> np.ndarray:
+    return np.zeros(env.action_space.shape, dtype=np.float32)
+
+
+def lay_on_floor(env: GaeLocomotionEnv) -> None:
+    """Rotate the robot 90° about y (lying on its back) and put its root just above the floor."""
+    qpos = env.reference_qpos
+    qpos[2] = 0.12
+    qpos[3:7] = [np.cos(np.pi / 4), 0.0, -np.sin(np.pi / 4), 0.0]
+    env.set_state(qpos, np.zeros(env.model.nv))
+
+
+# ---------------------------------------------------------------------------------- registration
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_registered_with_string_entry_point_and_cap(env_id):
+    spec = gym.spec(env_id)
+    assert isinstance(spec.entry_point, str) and spec.entry_point.startswith("gae_envs.")
+    assert spec.max_episode_steps == gae_envs.MAX_EPISODE_STEPS == 1000
+    env = gym.make(env_id)
+    assert isinstance(env.unwrapped, SPECS[env_id][0])
+    env.close()
+
+
+def test_assets_are_found_by_absolute_path():
+    for cls in (GaeHumanoidEnv, GaeTARSEnv):
+        env = cls()
+        assert os.path.isabs(env.fullpath) and os.path.isfile(env.fullpath)
+        assert os.path.dirname(env.fullpath) == os.path.join(os.path.dirname(gae_envs.__file__), "assets")
+
+
+def test_make_in_a_fresh_subprocess():
+    code = (
+        "import gymnasium as gym\n"
+        "env = gym.make('gae_envs:GaeTARS-v0')\n"
+        "obs, _ = env.reset(seed=0)\n"
+        "env2 = gym.make('gae_envs:GaeHumanoid-v0')\n"
+        "obs2, _ = env2.reset(seed=0)\n"
+        "print(obs.shape, obs2.shape, env.spec.max_episode_steps)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "(21,) (33,) 1000"
+
+
+def test_package_does_not_import_sb3():
+    code = (
+        "import sys, gae_envs, gae_envs.humanoid, gae_envs.tars\n"
+        "print('stable_baselines3' in sys.modules, 'torch' in sys.modules)"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "False False"
+
+
+# ------------------------------------------------------------------------------- API and shapes
+
+
+@pytest.mark.filterwarnings("ignore:.*Box observation space m.* value is -?infinity:UserWarning")  # unbounded MuJoCo state
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_gymnasium_check_env(env_id):
+    env = make_unwrapped(env_id)
+    check_env(env, skip_render_check=True)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sb3_check_env(env_id):
+    sb3_env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gym.make(env_id)
+    sb3_env_checker.check_env(env, warn=False)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_shapes(env_id):
+    _, obs_dim, act_dim, nq, nv = SPECS[env_id]
+    env = gym.make(env_id)
+    assert env.observation_space.shape == (obs_dim,)
+    assert env.observation_space.dtype == np.float64
+    assert env.action_space.shape == (act_dim,)
+    assert np.all(env.action_space.low == -1.0) and np.all(env.action_space.high == 1.0)
+    unwrapped = env.unwrapped
+    assert (unwrapped.model.nq, unwrapped.model.nv, unwrapped.model.nu) == (nq, nv, act_dim)
+    # free root + hinges only, every hinge actuated
+    assert unwrapped.model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
+    assert np.all(unwrapped.model.jnt_type[1:] == mujoco.mjtJoint.mjJNT_HINGE)
+    assert sorted(unwrapped.model.actuator_trnid[:, 0]) == list(range(1, unwrapped.model.njnt))
+    assert unwrapped.dt == pytest.approx(0.01)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (obs_dim,) and obs.dtype == np.float64
+    np.testing.assert_array_equal(obs, np.concatenate([unwrapped.data.qpos, unwrapped.data.qvel]))
+    obs, _, _, _, info = env.step(env.action_space.sample())
+    assert obs.shape == (obs_dim,)
+    assert set(info) >= {*REWARD_TERMS, "cost", "x_velocity", "x_position", "unstable"}
+
+
+def test_humanoid_joints_are_the_papers():
+    env = GaeHumanoidEnv()
+    hinges = [env.model.joint(i).name for i in range(1, env.model.njnt)]
+    assert hinges == [
+        "hip_roll_left",
+        "hip_pitch_left",
+        "knee_left",
+        "hip_roll_right",
+        "hip_pitch_right",
+        "knee_right",
+        "shoulder_pitch_left",
+        "shoulder_roll_left",
+        "shoulder_pitch_right",
+        "shoulder_roll_right",
+    ]
+    actuated = [env.model.joint(j).name for j in env.model.actuator_trnid[:, 0]]
+    assert actuated == hinges
+
+
+def test_tars_blocks_share_one_axle():
+    env = GaeTARSEnv()
+    axle = env.model.body("axle").id
+    blocks = [env.model.body(i) for i in range(env.model.nbody) if env.model.body(i).name.startswith("block_")]
+    assert len(blocks) == 4
+    for block in blocks:
+        assert block.parentid[0] == axle
+        joint = env.model.joint(env.model.body_jntadr[block.id])
+        np.testing.assert_array_equal(joint.axis, [0.0, 1.0, 0.0])  # one shared horizontal axis
+        np.testing.assert_array_equal(env.model.jnt_pos[joint.id], [0.0, 0.0, 0.0])
+    # upright, side by side along the axle
+    ys = sorted(float(env.model.body_pos[b.id][1]) for b in blocks)
+    assert np.all(np.diff(ys) > 0.05)
+
+
+# ------------------------------------------------------------------------------------- rewards
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reward_is_exact_sum_of_info_terms(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=1)
+    env.action_space.seed(1)
+    alive_reward = env.unwrapped._alive_reward
+    for _ in range(200):
+        _, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        total = info["reward_forward"] + info["reward_ctrl"] + info["reward_impact"] + info["reward_alive"]
+        assert reward == total
+        assert info["cost"] == -reward
+        assert info["reward_ctrl"] <= 0.0
+        assert info["reward_impact"] <= 0.0
+        assert info["reward_alive"] == (0.0 if terminated else alive_reward)
+        assert info["reward_forward"] == env.unwrapped._forward_reward_weight * info["x_velocity"]
+        assert info["x_position"] == env.unwrapped.data.qpos[0]
+        if terminated or truncated:
+            env.reset()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_torque_cost_grows_with_action_and_is_the_squared_torque(env_id):
+    env = make_unwrapped(env_id)
+    gear = env.model.actuator_gear[:, 0]
+    costs = []
+    for magnitude in (0.0, 0.3, 0.9, 5.0):
+        env.reset(seed=0)
+        action = np.full(env.action_space.shape, magnitude, dtype=np.float32)
+        info = env.step(action)[4]
+        clipped = np.clip(action, -1.0, 1.0)
+        assert info["reward_ctrl"] == pytest.approx(-env._ctrl_cost_weight * np.sum((gear * clipped) ** 2), rel=1e-12)
+        costs.append(-info["reward_ctrl"])
+    assert costs[0] == 0.0
+    assert costs[0] < costs[1] < costs[2]
+    assert costs[3] == pytest.approx(costs[2] / 0.81)  # actions are clipped to [-1, 1]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_impact_cost_grows_when_dropped(env_id):
+    env = make_unwrapped(env_id)
+
+    def worst_impact(drop_height: float) -> float:
+        env.reset(seed=0)
+        qpos = env.data.qpos.copy()
+        qpos[2] += drop_height
+        env.set_state(qpos, np.zeros(env.model.nv))
+        return max(-env.step(zero_action(env))[4]["reward_impact"] for _ in range(40))
+
+    standing, dropped = worst_impact(0.0), worst_impact(0.3)
+    assert standing > 0.0  # standing on the feet / block ends costs a little
+    assert dropped > 3.0 * standing
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_impact_cost_of_quiet_standing_is_below_alive_bonus(env_id):
+    """Learnability: under the defaults, standing still pays (alive bonus > impact cost of the robot's weight)."""
+    env = make_unwrapped(env_id)
+    env.reset(seed=0)
+    for _ in range(30):  # let the reset noise settle
+        env.step(zero_action(env))
+    info = env.step(zero_action(env))[4]
+    weight = env.model.body_subtreemass[env._root_id] * -env.model.opt.gravity[2]
+    n_groups = len(env.impact_geoms)
+    # weight shared equally among the feet / blocks is the smallest ‖f‖² that carries the robot
+    assert -info["reward_impact"] >= 0.9 * env._impact_cost_weight * weight**2 / n_groups
+    assert -info["reward_impact"] < env._alive_reward
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_forward_reward_follows_forward_velocity(env_id):
+    env = make_unwrapped(env_id)
+    rewards = {}
+    for vx in (-1.0, 0.0, 1.0):
+        env.reset(seed=0)
+        qvel = np.zeros(env.model.nv)
+        qvel[0] = vx  # the whole robot slides along x
+        env.set_state(env.data.qpos.copy(), qvel)
+        x_before = float(env.data.qpos[0])
+        info = env.step(zero_action(env))[4]
+        rewards[vx] = info["reward_forward"]
+        assert np.sign(info["x_position"] - x_before) == np.sign(vx) or vx == 0.0
+    assert rewards[1.0] > 0.5
+    assert rewards[-1.0] < -0.5
+    assert abs(rewards[0.0]) < 0.2
+    assert rewards[-1.0] < rewards[0.0] < rewards[1.0]
+
+
+# ------------------------------------------------------------------------- determinism, pickling
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_same_seed_same_actions_same_trajectory(env_id):
+    actions = np.random.default_rng(0).uniform(-1, 1, size=(100, SPECS[env_id][2])).astype(np.float32)
+
+    def rollout() -> list[np.ndarray]:
+        env = gym.make(env_id)
+        obs, _ = env.reset(seed=123)
+        trajectory = [obs]
+        for action in actions:
+            obs, reward, terminated, truncated, _ = env.step(action)
+            trajectory.append(np.append(obs, [reward, terminated]))
+            if terminated or truncated:
+                trajectory.append(env.reset()[0])
+        return trajectory
+
+    first, second = rollout(), rollout()
+    assert len(first) == len(second)
+    for a, b in zip(first, second, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_pickle_round_trip(env_id):
+    env = gym.make(env_id, ctrl_cost_weight=3e-4, fall_threshold=0.1, reset_noise_scale=0.05).unwrapped
+    clone = pickle.loads(pickle.dumps(env))
+    assert type(clone) is type(env)
+    for name in ("_ctrl_cost_weight", "_impact_cost_weight", "_alive_reward", "_fall_threshold", "_reset_noise_scale"):
+        assert getattr(clone, name) == getattr(env, name)
+    assert clone._ctrl_cost_weight == 3e-4 and clone._fall_threshold == 0.1
+    np.testing.assert_array_equal(env.reset(seed=7)[0], clone.reset(seed=7)[0])
+    action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
+    np.testing.assert_array_equal(env.step(action)[0], clone.step(action)[0])
+
+
+# ------------------------------------------------------------------------------- starting state
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("scale", [0.0, 0.02, 0.1])
+def test_reset_noise_lies_within_its_scale(env_id, scale):
+    env = make_unwrapped(env_id, reset_noise_scale=scale)
+    nq = env.model.nq
+    reference = env.reference_qpos
+    deviations = []
+    for seed in range(20):
+        obs, _ = env.reset(seed=seed)
+        qpos, qvel = obs[:nq], obs[nq:]
+        assert np.linalg.norm(qpos[3:7]) == pytest.approx(1.0)
+        assert np.all(np.abs(qpos - reference) <= scale + 1e-12)
+        assert np.all(np.abs(qvel) <= scale + 1e-12)
+        deviations.append(np.abs(obs - np.append(reference, np.zeros(env.model.nv))).max())
+    if scale == 0.0:
+        assert max(deviations) == 0.0
+    else:
+        assert min(deviations) > 0.3 * scale  # the noise is really there
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reference_stands(env_id):
+    """The standing reference is a sensible start: with zero action the robot does not fall at once."""
+    env = make_unwrapped(env_id)
+    env.reset(seed=0)
+    standing_steps = 50 if env_id == "GaeHumanoid-v0" else 500  # TARS keeps standing on its blocks
+    for _ in range(standing_steps):
+        _, _, terminated, _, info = env.step(zero_action(env))
+        assert not terminated
+        assert info["reward_alive"] == env._alive_reward
+    reference_height = env.reference_qpos[2]
+    assert env.root_height > 0.9 * reference_height
+
+
+# ---------------------------------------------------------------------------------- episode end
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_robot_lying_on_the_floor_terminates(env_id):
+    env = make_unwrapped(env_id)
+    env.reset(seed=0)
+    lay_on_floor(env)
+    _, _, terminated, truncated, info = env.step(zero_action(env))
+    assert terminated and not truncated
+    assert not info["unstable"]
+    assert info["reward_alive"] == 0.0
+    assert info["root_height"] < env._fall_threshold
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_falling_can_be_ignored(env_id):
+    env = make_unwrapped(env_id, terminate_when_fallen=False)
+    env.reset(seed=0)
+    lay_on_floor(env)
+    terminated = env.step(zero_action(env))[2]
+    assert not terminated
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_truncated_at_the_cap(env_id):
+    env = gym.make(env_id, max_episode_steps=5, terminate_when_fallen=False)
+    env.reset(seed=0)
+    flags = [env.step(env.action_space.sample())[3] for _ in range(5)]
+    assert flags == [False, False, False, False, True]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_2000_random_steps_stay_finite(env_id):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    env.action_space.seed(0)
+    episodes = 0
+    for _ in range(2000):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        assert np.all(np.isfinite(obs))
+        assert np.isfinite(reward)
+        assert not info["unstable"]
+        if terminated or truncated:
+            episodes += 1
+            obs, _ = env.reset()
+    assert episodes >= 1
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("bad_value", [1e12, np.nan, np.inf, 1e6])
+def test_forced_instability_ends_the_episode(env_id, bad_value, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory
+    env = make_unwrapped(env_id)
+    obs_before, _ = env.reset(seed=0)
+    qvel = env.data.qvel.copy()
+    qvel[:] = bad_value
+    env.set_state(env.data.qpos.copy(), qvel)
+    obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert terminated and not truncated
+    assert info["unstable"] is True
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+    np.testing.assert_array_equal(obs, obs_before)  # the last finite observation
+    assert info["reward_alive"] == 0.0 and info["reward_forward"] == 0.0
+    total = info["reward_forward"] + info["reward_ctrl"] + info["reward_impact"] + info["reward_alive"]
+    assert reward == total
+    # a fresh episode is healthy again
+    env.reset(seed=1)
+    assert not env.step(zero_action(env))[4]["unstable"]
+
+
+def test_nan_action_does_not_poison_the_state(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    env = make_unwrapped("GaeTARS-v0")
+    env.reset(seed=0)
+    obs, reward, _, _, _ = env.step(np.full(env.action_space.shape, np.nan, dtype=np.float32))
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+
+
+# ------------------------------------------------------------------------------------ rendering
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_rgb_and_depth_rendering(env_id):
+    env = gym.make(env_id, render_mode="rgb_array", width=96, height=64)
+    env.reset(seed=0)
+    try:
+        frame = env.render()
+    except Exception as error:  # pragma: no cover - depends on the machine's OpenGL
+        pytest.skip(f"no headless OpenGL ({os.environ.get('MUJOCO_GL')}): {error}")
+    assert frame.shape == (64, 96, 3) and frame.dtype == np.uint8
+    assert frame.std() > 0
+    env.step(env.action_space.sample())
+    assert env.render().std() > 0
+    env.close()
+
+    depth_env = gym.make(env_id, render_mode="depth_array", width=48, height=32)
+    depth_env.reset(seed=0)
+    depth = depth_env.render()
+    assert depth.shape == (32, 48)
+    assert np.all(np.isfinite(depth)) and depth.std() > 0
+    depth_env.close()
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_camera_tracks_the_robot(env_id):
+    env = make_unwrapped(env_id)
+    env.reset(seed=0)
+    camera = env.model.camera("track")
+    assert env.model.cam_mode[camera.id] == mujoco.mjtCamLight.mjCAMLIGHT_TRACKCOM
+    assert env.mujoco_renderer.camera_id == camera.id
+    start = env.data.cam_xpos[camera.id].copy()
+    qpos = env.data.qpos.copy()
+    qpos[0] += 5.0
+    env.set_state(qpos, env.data.qvel.copy())
+    np.testing.assert_allclose(env.data.cam_xpos[camera.id] - start, [5.0, 0.0, 0.0], atol=1e-6)

@@ -38,13 +38,14 @@
   </asset>
 
   <worldbody>
-    <light name="sun" directional="true" pos="0 0 6" dir="-0.2 0.3 -1" diffuse="0.8 0.8 0.8" specular="0.1 0.1 0.1" castshadow="true"/>
+    <light name="sky" directional="true" pos="0 0 6" dir="0 0 -1" diffuse="0.4 0.4 0.4" specular="0.05 0.05 0.05" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.1" material="floor" rgba="1 1 1 1"/>
 
     <body name="torso" pos="0 0 1.15">
       <freejoint name="root"/>
-      <!-- tracking camera: follows the centre of mass, looks at the robot's left side -->
-      <camera name="track" mode="trackcom" pos="0 -3.2 0.3" xyaxes="1 0 0 0 0.12 1"/>
+      <light name="spot" mode="trackcom" pos="0.8 -0.6 3" dir="-0.27 0.2 -1" diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1" cutoff="45" castshadow="true"/>
+      <!-- tracking camera: follows the centre of mass, looks at the robot from its front right -->
+      <camera name="track" mode="trackcom" pos="1.9 -2.3 0.35" xyaxes="0.771 0.637 0 -0.126 0.152 0.980"/>
       <geom name="pelvis" type="capsule" fromto="0 -0.08 -0.26 0 0.08 -0.26" size="0.08" mass="1.5"/>
       <geom name="trunk" type="capsule" fromto="0 0 -0.18 0 0 0.1" size="0.1" mass="3.5"/>
       <geom name="chest" type="capsule" fromto="0 -0.13 0.15 0 0.13 0.15" size="0.07" mass="1.5"/>

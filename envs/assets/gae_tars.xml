@@ -42,13 +42,14 @@
   </asset>
 
   <worldbody>
-    <light name="sun" directional="true" pos="0 0 6" dir="-0.2 0.3 -1" diffuse="0.8 0.8 0.8" specular="0.1 0.1 0.1" castshadow="true"/>
+    <light name="sky" directional="true" pos="0 0 6" dir="0 0 -1" diffuse="0.4 0.4 0.4" specular="0.05 0.05 0.05" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.1" material="floor" rgba="1 1 1 1" contype="1" conaffinity="1"/>
 
     <body name="axle" pos="0 0 0.5">
       <freejoint name="root"/>
-      <!-- tracking camera: follows the centre of mass, looks at the robot's left side -->
-      <camera name="track" mode="trackcom" pos="0 -3 0.6" xyaxes="1 0 0 0 0.15 1"/>
+      <light name="spot" mode="trackcom" pos="0.8 -0.6 3" dir="-0.27 0.2 -1" diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1" cutoff="45" castshadow="true"/>
+      <!-- tracking camera: follows the centre of mass, looks at the robot from its front right -->
+      <camera name="track" mode="trackcom" pos="1.7 -2 0.45" xyaxes="0.762 0.648 0 -0.121 0.143 0.982"/>
       <geom name="axle" type="cylinder" fromto="0 -0.205 0 0 0.205 0" size="0.02" mass="0.5" rgba="0.2 0.2 0.22 1"/>
 
       <body name="block_outer_left" pos="0 0.15 0">

@@ -329,6 +329,24 @@ def test_reference_stands(env_id):
     assert env.root_height > 0.9 * reference_height
 
 
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("seed", [0, 1])
+def test_posture_controller_stands_and_earns_reward(env_id, seed):
+    """Learnability: the motors are strong enough to hold the reference pose, and holding it pays."""
+    env = gym.make(env_id)
+    unwrapped = env.unwrapped
+    nq, gear = unwrapped.model.nq, unwrapped.model.actuator_gear[:, 0]
+    obs, _ = env.reset(seed=seed)
+    total = 0.0
+    for _ in range(300):
+        hinge_angles, hinge_velocities = obs[7:nq], obs[nq + 6 :]
+        action = np.clip((-60.0 * hinge_angles - 3.0 * hinge_velocities) / gear, -1.0, 1.0)
+        obs, reward, terminated, truncated, _ = env.step(action.astype(np.float32))
+        total += reward
+        assert not (terminated or truncated)
+    assert total > 0.0
+
+
 # ---------------------------------------------------------------------------------- episode end
 
 

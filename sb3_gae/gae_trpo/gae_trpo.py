@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import copy
 import numbers
+import warnings
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -33,6 +34,8 @@ from sb3_gae.common.trust_region import (
 from sb3_gae.gae_trpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
+
+VF_OPTIMIZERS = ("trust_region", "adam", "lbfgs")
 
 # Paper §6.2: two hidden layers of 50 ReLU units, no parameter shared between policy and value function.
 PAPER_POLICY_KWARGS: dict[str, Any] = {
@@ -132,10 +135,11 @@ class GAETRPO(OnPolicyAlgorithm):
 
     :param policy: The policy model to use (MlpPolicy, CnnPolicy, MultiInputPolicy)
     :param env: The environment to learn from (if registered in Gym, can be str)
-    :param learning_rate: Learning rate of the policy's optimizer; the trust-region steps do not use it
-        (kept so that SB3's machinery and schedules work unchanged)
+    :param learning_rate: Learning rate of the policy's Adam optimizer, used only by the Adam critic
+        (``vf_optimizer="adam"``); the trust-region steps do not use it
     :param n_steps: The number of steps to run for each environment per update
         (the batch is ``n_steps * n_envs`` transitions)
+    :param batch_size: Minibatch size of the Adam critic only (default 128, as sb3-contrib's TRPO)
     :param gamma: Discount factor γ, in (0, 1]
     :param gae_lambda: λ of the advantages (Eq. 16), in [0, 1]: 0 is the one-step actor-critic estimator,
         1 the baselined Monte-Carlo estimator
@@ -146,10 +150,21 @@ class GAETRPO(OnPolicyAlgorithm):
     :param cg_damping: Damping added to the Fisher-vector products
     :param line_search_shrinking_factor: Step reduction factor of both backtracking line searches, in (0, 1)
     :param line_search_max_iter: Maximum number of points of both line searches
-    :param vf_target_kl: ε of Eq. 26, the critic trust region: bound on mean (V − V_old)² / (2σ²)
-    :param vf_cg_max_steps: Maximum number of conjugate-gradient steps of the value step
-    :param vf_cg_damping: Damping of the value step: the curvature is (JᵀJ/N + damping·I)/σ²
+    :param n_critic_updates: Epochs of the Adam critic only (default 10, as sb3-contrib's TRPO)
+    :param vf_optimizer: How the value function is fitted to the λ_v targets: ``"trust_region"`` (the paper's
+        Eq. 26, default), ``"adam"`` (sb3-contrib TRPO's minibatch regression: ``n_critic_updates`` epochs of
+        ``batch_size`` minibatches at ``learning_rate``) or ``"lbfgs"`` (full-batch L-BFGS regression,
+        ``vf_lbfgs_max_iter`` iterations, as the paper's predecessors)
+    :param vf_target_kl: ε of Eq. 26, the critic trust region: bound on mean (V − V_old)² / (2σ²) (default 0.05;
+        trust-region critic only)
+    :param vf_cg_max_steps: Maximum number of conjugate-gradient steps of the value step (default 15;
+        trust-region critic only)
+    :param vf_cg_damping: Damping of the value step: the curvature is (JᵀJ/N + damping·I)/σ² (default 1e-3;
+        trust-region critic only)
+    :param vf_lbfgs_max_iter: Iterations of the L-BFGS critic
     :param normalize_advantage: Whether to standardise the advantages of each batch
+    :param sub_sampling_factor: Take the policy step on every k-th sample of the batch (sb3-contrib TRPO's
+        option; 1, the default, is the paper's full batch)
     :param advantage_estimator: ``"gae"``, or ``"no_value_function"``: the paper's baseline without a value
         function (discounted reward-to-go minus the batch-mean return at the same timestep); the value
         network is then held at zero and never trained
@@ -181,6 +196,7 @@ class GAETRPO(OnPolicyAlgorithm):
         env: GymEnv | str,
         learning_rate: float | Schedule = 1e-3,
         n_steps: int = 2048,
+        batch_size: int | None = None,
         gamma: float = 0.99,
         gae_lambda: float = 0.96,
         vf_lambda: float = 1.0,
@@ -189,10 +205,14 @@ class GAETRPO(OnPolicyAlgorithm):
         cg_damping: float = 0.1,
         line_search_shrinking_factor: float = 0.8,
         line_search_max_iter: int = 10,
-        vf_target_kl: float = 0.05,
-        vf_cg_max_steps: int = 15,
-        vf_cg_damping: float = 1e-3,
+        n_critic_updates: int | None = None,
+        vf_optimizer: str = "trust_region",
+        vf_target_kl: float | None = None,
+        vf_cg_max_steps: int | None = None,
+        vf_cg_damping: float | None = None,
+        vf_lbfgs_max_iter: int = 25,
         normalize_advantage: bool = True,
+        sub_sampling_factor: int = 1,
         advantage_estimator: str = "gae",
         use_sde: bool = False,
         sde_sample_freq: int = -1,
@@ -212,9 +232,36 @@ class GAETRPO(OnPolicyAlgorithm):
         _check_range("gae_lambda", gae_lambda, 0.0, 1.0)
         _check_range("vf_lambda", vf_lambda, 0.0, 1.0)
         _check_range("target_kl", target_kl, 0.0, np.inf, low_open=True, high_open=True)
+        if vf_optimizer not in VF_OPTIMIZERS:
+            raise ValueError(f"vf_optimizer must be one of {VF_OPTIMIZERS}, got {vf_optimizer!r}")
+        trust_region_only = {"vf_target_kl": vf_target_kl, "vf_cg_max_steps": vf_cg_max_steps, "vf_cg_damping": vf_cg_damping}
+        if vf_optimizer != "trust_region":
+            given = [name for name, value in trust_region_only.items() if value is not None]
+            if given:
+                raise ValueError(
+                    f"{', '.join(given)} configure the trust-region critic (Eq. 26) only; "
+                    f"vf_optimizer={vf_optimizer!r} does not use them: remove them or use vf_optimizer='trust_region'"
+                )
+        if vf_optimizer == "lbfgs" and batch_size is not None:
+            raise ValueError("batch_size sets the Adam critic's minibatches; vf_optimizer='lbfgs' fits the full batch")
+        if vf_optimizer == "trust_region" and (batch_size is not None or n_critic_updates is not None):
+            warnings.warn(
+                "batch_size and n_critic_updates configure sb3-contrib's Adam critic (vf_optimizer='adam'); "
+                "the default trust-region critic (Eq. 26) ignores them",
+                stacklevel=2,
+            )
+        vf_target_kl = 0.05 if vf_target_kl is None else vf_target_kl
+        vf_cg_max_steps = 15 if vf_cg_max_steps is None else vf_cg_max_steps
+        vf_cg_damping = 1e-3 if vf_cg_damping is None else vf_cg_damping
+        batch_size = 128 if batch_size is None else batch_size
+        n_critic_updates = 10 if n_critic_updates is None else n_critic_updates
         _check_range("vf_target_kl", vf_target_kl, 0.0, np.inf, low_open=True, high_open=True)
         _check_range("cg_max_steps", cg_max_steps, 1, np.inf, integer=True)
         _check_range("vf_cg_max_steps", vf_cg_max_steps, 1, np.inf, integer=True)
+        _check_range("batch_size", batch_size, 1, np.inf, integer=True)
+        _check_range("n_critic_updates", n_critic_updates, 1, np.inf, integer=True)
+        _check_range("vf_lbfgs_max_iter", vf_lbfgs_max_iter, 1, np.inf, integer=True)
+        _check_range("sub_sampling_factor", sub_sampling_factor, 1, np.inf, integer=True)
         _check_range("cg_damping", cg_damping, 0.0, np.inf, high_open=True)
         _check_range("vf_cg_damping", vf_cg_damping, 0.0, np.inf, high_open=True)
         _check_range("line_search_shrinking_factor", line_search_shrinking_factor, 0.0, 1.0, low_open=True, high_open=True)
@@ -264,6 +311,11 @@ class GAETRPO(OnPolicyAlgorithm):
         self.vf_target_kl = vf_target_kl
         self.vf_cg_max_steps = vf_cg_max_steps
         self.vf_cg_damping = vf_cg_damping
+        self.vf_optimizer = vf_optimizer
+        self.vf_lbfgs_max_iter = vf_lbfgs_max_iter
+        self.batch_size = batch_size
+        self.n_critic_updates = n_critic_updates
+        self.sub_sampling_factor = sub_sampling_factor
         self.normalize_advantage = normalize_advantage
         self.advantage_estimator = advantage_estimator
         self.policy_step_failures = 0
@@ -388,6 +440,60 @@ class GAETRPO(OnPolicyAlgorithm):
         )
         return result, sigma2
 
+    def _regression_value_step(
+        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor
+    ) -> tuple[TrustRegionResult, float]:
+        """The usual critics: Adam minibatch regression (sb3-contrib TRPO) or full-batch L-BFGS, no trust region."""
+        params = self._critic_params
+        actor_ids = {id(p) for p in self._actor_params}
+        with th.no_grad():
+            values_old = self.policy.predict_values(observations).flatten()
+            sigma2 = float(th.mean((values_old - targets) ** 2))
+
+        def loss_fn() -> th.Tensor:
+            return th.mean((self.policy.predict_values(observations).flatten() - targets) ** 2)
+
+        if self.vf_optimizer == "adam":
+            for _ in range(self.n_critic_updates):
+                for batch in self.rollout_buffer.get(self.batch_size):
+                    loss = th.mean((self.policy.predict_values(batch.observations).flatten() - batch.returns) ** 2)
+                    self.policy.optimizer.zero_grad()
+                    loss.backward()
+                    for param in self.policy.parameters():
+                        if id(param) in actor_ids:
+                            param.grad = None  # only value parameters move
+                    self.policy.optimizer.step()
+        else:
+            optimizer = th.optim.LBFGS(params, max_iter=self.vf_lbfgs_max_iter, line_search_fn="strong_wolfe")
+
+            def closure() -> th.Tensor:
+                optimizer.zero_grad()
+                loss = loss_fn()
+                loss.backward()
+                return loss
+
+            optimizer.step(closure)
+            for param in self.policy.parameters():
+                param.grad = None
+        with th.no_grad():
+            loss_after = float(loss_fn())
+            constraint = float(th.mean((self.policy.predict_values(observations).flatten() - values_old) ** 2)) / (
+                2.0 * max(sigma2, 1e-12)
+            )
+        result = TrustRegionResult(
+            accepted=True,
+            reason=self.vf_optimizer,
+            objective_before=-sigma2,
+            objective_after=-loss_after,
+            constraint=constraint,
+            line_search_steps=0,
+            step_fraction=1.0,
+            cg_residual=float("nan"),
+            cg_iterations=0,
+            quadratic_constraint=float("nan"),
+        )
+        return result, sigma2
+
     def train(self) -> None:
         """
         One policy iteration on the collected batch: the TRPO policy step, then the trust-region value step.
@@ -405,7 +511,16 @@ class GAETRPO(OnPolicyAlgorithm):
         if self.normalize_advantage:
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
 
-        policy_result = self._policy_step(data.observations, actions, data.old_log_prob, advantages)
+        k = self.sub_sampling_factor
+        if k > 1:
+            observations = (
+                {key: obs[::k] for key, obs in data.observations.items()}
+                if isinstance(data.observations, dict)
+                else data.observations[::k]
+            )
+            policy_result = self._policy_step(observations, actions[::k], data.old_log_prob[::k], advantages[::k])
+        else:
+            policy_result = self._policy_step(data.observations, actions, data.old_log_prob, advantages)
         if not policy_result.accepted:
             self.policy_step_failures += 1
             self._log_failure("policy", policy_result)
@@ -415,7 +530,10 @@ class GAETRPO(OnPolicyAlgorithm):
             value_result, sigma2 = None, float("nan")
             explained_var_after = explained_var
         else:
-            value_result, sigma2 = self._value_step(data.observations, data.returns)
+            if self.vf_optimizer == "trust_region":
+                value_result, sigma2 = self._value_step(data.observations, data.returns)
+            else:
+                value_result, sigma2 = self._regression_value_step(data.observations, data.returns)
             if not value_result.accepted:
                 self.vf_step_failures += 1
                 self._log_failure("value", value_result)

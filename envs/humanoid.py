@@ -88,8 +88,10 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     The reference configuration is the standing pose of the MJCF: soles on the floor, root at
     (0, 0, 1.15) m, upright, every hinge at 0 (legs straight, arms hanging), at rest. Uniform noise in
     [−reset_noise_scale, reset_noise_scale] is added to the root position, each hinge angle and each
-    velocity; the root orientation is rotated by a rotation vector drawn from the same cube. With zero
-    action the robot stays up for about 1 s before toppling.
+    velocity; the root orientation is rotated by a rotation vector drawn from the same cube. The first
+    step's impact term includes the feet settling onto the floor. With zero action the robot stays up
+    for about 1.7 s (170 steps) before toppling; a joint-space PD controller holding the reference pose
+    keeps it standing (and earns ≈ +0.1 per step).
 
     ## Episode End
     ### Termination

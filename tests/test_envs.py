@@ -463,3 +463,25 @@ def test_camera_tracks_the_robot(env_id):
     qpos[0] += 5.0
     env.set_state(qpos, env.data.qvel.copy())
     np.testing.assert_allclose(env.data.cam_xpos[camera.id] - start, [5.0, 0.0, 0.0], atol=1e-6)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_frame_skip_sets_the_control_step(env_id):
+    env = make_unwrapped(env_id, frame_skip=4)
+    assert env.dt == pytest.approx(0.02)
+    assert env.metadata["render_fps"] == 50
+    env.reset(seed=0)
+    time_before = env.data.time
+    env.step(zero_action(env))
+    assert env.data.time - time_before == pytest.approx(0.02)
+
+
+@pytest.mark.parametrize("cls", [GaeHumanoidEnv, GaeTARSEnv])
+def test_docstring_is_an_env_card(cls):
+    doc = cls.__doc__
+    sections = ["Description", "Action Space", "Observation Space", "Rewards", "Starting State", "Episode End"]
+    sections += ["Arguments", "Version History"]
+    positions = [doc.index(f"## {section}") for section in sections]
+    assert positions == sorted(positions)
+    for name in ("forward_reward_weight", "ctrl_cost_weight", "impact_cost_weight", "alive_reward", "fall_threshold"):
+        assert f"`{name}`" in doc

@@ -3,7 +3,7 @@
 import gae_envs  # noqa: F401  (registers GaeHumanoid-v0 and GaeTARS-v0)
 
 from sb3_gae.common.buffers import LambdaReturnDictRolloutBuffer, LambdaReturnRolloutBuffer, NonFiniteError
-from sb3_gae.gae_trpo import GAETRPO
+from sb3_gae.gae_trpo import GAETRPO, value_potential
 from sb3_gae.version import __version__
 
 __all__ = [
@@ -12,4 +12,5 @@ __all__ = [
     "LambdaReturnRolloutBuffer",
     "NonFiniteError",
     "__version__",
+    "value_potential",
 ]

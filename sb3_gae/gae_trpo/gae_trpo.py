@@ -606,4 +606,21 @@ class GAETRPO(OnPolicyAlgorithm):
         )
 
 
-__all__ = ["GAETRPO", "actor_critic_parameters", "per_state_kl"]
+__all__ = ["GAETRPO", "actor_critic_parameters", "per_state_kl", "value_potential"]
+
+
+def value_potential(model: OnPolicyAlgorithm) -> Any:
+    """
+    A trained model's value function as a shaping potential Φ(obs) = V(obs) for
+    :class:`gae_envs.wrappers.PotentialShaping` (paper §4: Φ = V makes the response immediate).
+
+    :param model: an SB3 actor-critic model (GAETRPO, TRPO, PPO, A2C)
+    :return: a callable from one (unbatched) observation to a float
+    """
+
+    def potential(obs: Any) -> float:
+        tensor, _ = model.policy.obs_to_tensor(obs)
+        with th.no_grad():
+            return float(model.policy.predict_values(tensor).flatten()[0])  # type: ignore[operator]
+
+    return potential

@@ -20,10 +20,11 @@ from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import gae_envs
 import gymnasium as gym
 import numpy as np
 from PIL import Image
+
+import gae_envs
 
 OUT_DIR = Path(__file__).resolve().parent.parent / "docs" / "_static" / "envs"
 

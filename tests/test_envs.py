@@ -10,15 +10,16 @@ import pickle
 import subprocess
 import sys
 
-import gae_envs
 import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
+
+import gae_envs
 from gae_envs.base import GaeLocomotionEnv
 from gae_envs.humanoid import GaeHumanoidEnv
 from gae_envs.tars import GaeTARSEnv
-from gymnasium.utils.env_checker import check_env
 
 ENV_IDS = ["GaeHumanoid-v0", "GaeTARS-v0"]
 # id -> (class, obs dim, action dim, nq, nv)

@@ -1,14 +1,366 @@
-"""The ``sb3-gae`` command line (also ``python -m sb3_gae``)."""
+"""
+The ``sb3-gae`` command line (also ``python -m sb3_gae``).
+
+``train`` is rl-zoo3's own train script (every zoo option works) with ``gae_trpo`` registered as an algorithm
+and sb3-gae's YAML files as the configuration; ``enjoy``, ``record-video`` and ``plot`` read the runs it writes.
+"""
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
+from collections.abc import Callable, Sequence
+from typing import Any
 
 USAGE = """usage: sb3-gae COMMAND [options]
 
 commands:
-  quickstart   a short GAETRPO training run on the paper's cart-pole (the README's main job)
+  quickstart     a short GAETRPO training run on the paper's cart-pole (the README's main job)
+  train          rl-zoo3's train with gae_trpo registered (every zoo option: -n, --n-envs via -params,
+                 --vec-env, --eval-freq, --save-freq, -params, --seed, --tensorboard-log, --progress,
+                 -conf, -optimize with --storage ...); default --algo gae_trpo
+  enjoy          run a trained agent and print its episode returns
+  record-video   record a trained agent to MP4 (headless: MUJOCO_GL=egl)
+  plot           learning curves of run folders to a PNG
+
+`sb3-gae COMMAND --help` lists a command's options. Guide: docs/zoo.md.
 """
+
+
+def _parse_kv(values: Sequence[str], option: str) -> dict[str, Any]:
+    """``key:value`` pairs with Python-literal values (parsed, never evaluated)."""
+    from sb3_gae.zoo import literal_value
+
+    result: dict[str, Any] = {}
+    for item in values:
+        key, sep, text = item.partition(":")
+        if not sep or not key:
+            raise SystemExit(f"sb3-gae: {option} expects key:value pairs, got {item!r}")
+        try:
+            result[key] = literal_value(text)
+        except ValueError as e:
+            hint = "values are Python literals: 1, 0.5, 'text', [1, 2], dict(a=1)"
+            raise SystemExit(f"sb3-gae: {option} {key}: {e} ({hint})") from None
+    return result
+
+
+# --------------------------------------------------------------------------------------------------------------
+# train
+# --------------------------------------------------------------------------------------------------------------
+
+
+def _train_preparser() -> argparse.ArgumentParser:
+    """The few zoo options sb3-gae looks at before handing the command line to rl-zoo3's train."""
+    parser = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    parser.add_argument("--algo", default=None)
+    parser.add_argument("--env", default="CartPole-v1")
+    parser.add_argument("-conf", "--conf-file", default=None)
+    parser.add_argument("-params", "--hyperparams", nargs="+", default=None)
+    parser.add_argument("-h", "--help", action="store_true")
+    return parser
+
+
+def train(argv: Sequence[str]) -> int:
+    """
+    ``sb3-gae train``: rl-zoo3's ``train`` with ``gae_trpo`` registered. Without ``-conf``, sb3-gae's YAML for
+    the algorithm is used when it has an entry for the env (or a ``default:`` entry); otherwise rl-zoo3's own.
+    The YAML file (ours or the ``-conf`` one) and the ``-params`` keys are validated first.
+
+    :param argv: the command line after ``train``
+    :return: exit status
+    """
+    from sb3_gae.zoo import ALGO_NAME, ZooConfigError, default_config, register, validate_hyperparams_file
+    from sb3_gae.zoo import validate_override_keys as check_overrides
+
+    register()
+    argv = list(argv)
+    known, _ = _train_preparser().parse_known_args(argv)
+    if known.algo is None:
+        argv = ["--algo", ALGO_NAME, *argv]
+        known.algo = ALGO_NAME
+    if not known.help:
+        try:
+            conf = known.conf_file
+            if conf is None:
+                path = default_config(known.algo, known.env)
+                if path is not None:
+                    conf = str(path)
+                    argv += ["-conf", conf]
+            if conf is not None and conf.endswith((".yml", ".yaml")):
+                validate_hyperparams_file(conf, known.algo)
+            if known.hyperparams:
+                check_overrides(known.algo, [item.partition(":")[0] for item in known.hyperparams])
+        except ZooConfigError as e:
+            print(f"sb3-gae train: {e}", file=sys.stderr)
+            return 2
+    from rl_zoo3.train import train as zoo_train
+
+    _run_with_argv(zoo_train, "sb3-gae train", argv)
+    return 0
+
+
+def _run_with_argv(function: Callable[[], Any], prog: str, argv: list[str]) -> None:
+    """Call a zoo script that parses ``sys.argv`` itself, with ``argv`` as its command line."""
+    saved = sys.argv
+    sys.argv = [prog, *argv]
+    try:
+        function()
+    finally:
+        sys.argv = saved
+
+
+# --------------------------------------------------------------------------------------------------------------
+# enjoy and record-video
+# --------------------------------------------------------------------------------------------------------------
+
+
+def _add_run_options(parser: argparse.ArgumentParser) -> None:
+    """Options that pick a trained run, as in rl-zoo3's enjoy and record_video."""
+    from sb3_gae.zoo import ALGO_NAME
+
+    parser.add_argument("--env", help="environment ID", type=str, default="CartPole-v1")
+    parser.add_argument("-f", "--folder", help="log folder (the one given to train -f)", type=str, default="logs")
+    parser.add_argument("--algo", help="RL algorithm", type=str, default=ALGO_NAME)
+    parser.add_argument("--exp-id", help="experiment ID (default: 0: latest, -1: no exp folder)", default=0, type=int)
+    parser.add_argument("--n-envs", help="number of environments", default=1, type=int)
+    parser.add_argument("--seed", help="random generator seed", type=int, default=0)
+    parser.add_argument("--deterministic", action="store_true", default=False, help="use deterministic actions")
+    parser.add_argument("--stochastic", action="store_true", default=False, help="use stochastic actions")
+    parser.add_argument("--load-best", action="store_true", default=False, help="load the best model (evaluation)")
+    parser.add_argument("--load-checkpoint", type=int, help="load the checkpoint of this many timesteps")
+    parser.add_argument("--load-last-checkpoint", action="store_true", default=False, help="load the last checkpoint")
+    parser.add_argument(
+        "--env-kwargs",
+        type=str,
+        nargs="+",
+        default=[],
+        help="keyword arguments of the env constructor, key:value with Python-literal values (not evaluated)",
+    )
+    parser.add_argument("--device", help="PyTorch device (cpu, cuda, auto)", default="auto", type=str)
+
+
+def _deterministic(args: argparse.Namespace) -> bool:
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    # rl-zoo3's rule: deterministic by default except on Atari and MiniGrid
+    stochastic_by_default = ExperimentManager.is_atari(args.env) or ExperimentManager.is_minigrid(args.env)
+    return not (args.stochastic or (stochastic_by_default and not args.deterministic))
+
+
+def enjoy(argv: Sequence[str]) -> int:
+    """
+    ``sb3-gae enjoy``: rl-zoo3's enjoy, reading the run's saved configuration safely (see
+    :func:`sb3_gae.zoo.load_trained_agent`).
+
+    :param argv: the command line after ``enjoy``
+    :return: exit status
+    """
+    parser = argparse.ArgumentParser(prog="sb3-gae enjoy", description="Run a trained agent and print its episode returns.")
+    _add_run_options(parser)
+    parser.add_argument("-n", "--n-timesteps", help="number of timesteps", default=1000, type=int)
+    parser.add_argument("--no-render", action="store_true", default=False, help="do not render (headless, tests)")
+    parser.add_argument("--norm-reward", action="store_true", default=False, help="keep VecNormalize's reward scaling")
+    parser.add_argument("--reward-log", help="where a Monitor logs the episodes", default="", type=str)
+    parser.add_argument("--num-threads", help="PyTorch threads (-1: default)", default=-1, type=int)
+    parser.add_argument("--verbose", help="verbose mode (0: no output, 1: INFO)", default=1, type=int)
+    parser.add_argument("-P", "--progress", action="store_true", default=False, help="show a progress bar")
+    args = parser.parse_args(argv)
+
+    import numpy as np
+    import torch as th
+    from stable_baselines3.common.utils import set_random_seed
+
+    from sb3_gae.zoo import ZooConfigError, load_trained_agent
+
+    set_random_seed(args.seed)
+    if args.num_threads > 0:
+        th.set_num_threads(args.num_threads)
+    try:
+        model, env, _, _ = load_trained_agent(
+            args.algo,
+            args.env,
+            args.folder,
+            exp_id=args.exp_id,
+            load_best=args.load_best,
+            load_checkpoint=args.load_checkpoint,
+            load_last_checkpoint=args.load_last_checkpoint,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            norm_reward=args.norm_reward,
+            env_kwargs=_parse_kv(args.env_kwargs, "--env-kwargs"),
+            render_mode=None if args.no_render else "human",
+            log_dir=args.reward_log or None,
+            device=args.device,
+        )
+    except (ZooConfigError, ValueError, AssertionError) as e:
+        print(f"sb3-gae enjoy: {e}", file=sys.stderr)
+        return 2
+    deterministic = _deterministic(args)
+    obs = env.reset()
+    state = None
+    episode_start = np.ones((env.num_envs,), dtype=bool)
+    returns, lengths = [], []
+    episode_return, episode_length = 0.0, 0
+    steps: Any = range(args.n_timesteps)
+    if args.progress:
+        from tqdm.rich import tqdm
+
+        steps = tqdm(steps)
+    try:
+        for _ in steps:
+            action, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)  # type: ignore[arg-type]
+            obs, reward, done, _ = env.step(action)
+            episode_start = done
+            if not args.no_render:
+                env.render("human")
+            episode_return += float(reward[0])
+            episode_length += 1
+            if done[0]:
+                if args.verbose > 0:
+                    print(f"Episode Reward: {episode_return:.2f}\nEpisode Length {episode_length}")
+                returns.append(episode_return)
+                lengths.append(episode_length)
+                episode_return, episode_length = 0.0, 0
+    except KeyboardInterrupt:
+        pass
+    finally:
+        env.close()
+    if args.verbose > 0 and returns:
+        print(f"{len(returns)} Episodes")
+        print(f"Mean reward: {np.mean(returns):.2f} +/- {np.std(returns):.2f}")
+        print(f"Mean episode length: {np.mean(lengths):.2f} +/- {np.std(lengths):.2f}")
+    return 0
+
+
+def record_video(argv: Sequence[str]) -> int:
+    """
+    ``sb3-gae record-video``: rl-zoo3's record_video (SB3's ``VecVideoRecorder``, MP4 through moviepy), headless:
+    ``MUJOCO_GL`` defaults to ``egl`` when there is no display.
+
+    :param argv: the command line after ``record-video``
+    :return: exit status
+    """
+    parser = argparse.ArgumentParser(prog="sb3-gae record-video", description="Record a trained agent to MP4.")
+    _add_run_options(parser)
+    parser.add_argument("-n", "--n-timesteps", help="video length in steps", default=1000, type=int)
+    parser.add_argument("-o", "--output-folder", help="video folder (default: <run>/videos)", type=str)
+    args = parser.parse_args(argv)
+    if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+        os.environ["MUJOCO_GL"] = "egl"  # read by Gymnasium when the first render context is made
+
+    import numpy as np
+    from stable_baselines3.common.utils import set_random_seed
+    from stable_baselines3.common.vec_env import VecVideoRecorder
+
+    from sb3_gae.zoo import ZooConfigError, load_trained_agent
+
+    set_random_seed(args.seed)
+    try:
+        model, env, name_prefix, log_path = load_trained_agent(
+            args.algo,
+            args.env,
+            args.folder,
+            exp_id=args.exp_id,
+            load_best=args.load_best,
+            load_checkpoint=args.load_checkpoint,
+            load_last_checkpoint=args.load_last_checkpoint,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            env_kwargs=_parse_kv(args.env_kwargs, "--env-kwargs"),
+            render_mode="rgb_array",
+            device=args.device,
+        )
+    except (ZooConfigError, ValueError, AssertionError) as e:
+        print(f"sb3-gae record-video: {e}", file=sys.stderr)
+        return 2
+    video_folder = args.output_folder or os.path.join(log_path, "videos")
+    recorder = VecVideoRecorder(
+        env, video_folder, record_video_trigger=lambda step: step == 0, video_length=args.n_timesteps, name_prefix=name_prefix
+    )
+    deterministic = _deterministic(args)
+    obs = recorder.reset()
+    state = None
+    episode_start = np.ones((recorder.num_envs,), dtype=bool)
+    try:
+        for _ in range(args.n_timesteps):
+            action, state = model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)  # type: ignore[arg-type]
+            obs, _, episode_start, _ = recorder.step(action)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        recorder.close()
+    print(f"Saved {recorder.video_path}")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------------------
+# plot
+# --------------------------------------------------------------------------------------------------------------
+
+
+def plot(argv: Sequence[str]) -> int:
+    """
+    ``sb3-gae plot``: learning curves of zoo run folders to a PNG (see :func:`sb3_gae.zoo.plot_runs`).
+
+    :param argv: the command line after ``plot``
+    :return: exit status
+    """
+    from sb3_gae.zoo import ALGO_NAME
+
+    parser = argparse.ArgumentParser(
+        prog="sb3-gae plot", description="Learning curves (training episodes and evaluations) of run folders to a PNG."
+    )
+    parser.add_argument("-a", "--algo", "--algos", dest="algos", nargs="+", default=[ALGO_NAME], help="algorithms")
+    parser.add_argument("-e", "--env", nargs="+", required=True, help="environment(s)")
+    parser.add_argument("-f", "--exp-folder", "--folder", dest="folder", default="logs", help="log folder of train -f")
+    parser.add_argument("-o", "--output", default="learning_curves.png", help="output image (PNG)")
+    parser.add_argument("-x", "--x-axis", choices=["steps", "episodes", "time"], default="steps")
+    parser.add_argument("-y", "--y-axis", choices=["success", "reward", "length"], default="reward")
+    parser.add_argument("-w", "--episode-window", type=int, default=100, help="rolling window, in episodes")
+    parser.add_argument("-max", "--max-timesteps", type=int, default=None, help="cut the curves there")
+    parser.add_argument("--figsize", nargs=2, type=float, default=[6.4, 4.8], help="size of one panel, inches")
+    parser.add_argument("--fontsize", type=int, default=12)
+    args = parser.parse_args(argv)
+
+    from sb3_gae.zoo import plot_runs
+
+    try:
+        runs = plot_runs(
+            args.folder,
+            args.algos,
+            args.env,
+            args.output,
+            x_axis=args.x_axis,
+            y_axis=args.y_axis,
+            episode_window=args.episode_window,
+            max_timesteps=args.max_timesteps,
+            figsize=(args.figsize[0], args.figsize[1]),
+            fontsize=args.fontsize,
+        )
+    except FileNotFoundError as e:
+        print(f"sb3-gae plot: {e}", file=sys.stderr)
+        return 2
+    print(f"Saved {args.output} ({len(runs)} runs)")
+    return 0
+
+
+# --------------------------------------------------------------------------------------------------------------
+
+
+def _quickstart(argv: Sequence[str]) -> int:
+    from sb3_gae.quickstart import main as quickstart
+
+    return quickstart(list(argv))
+
+
+COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
+    "quickstart": _quickstart,
+    "train": train,
+    "enjoy": enjoy,
+    "record-video": record_video,
+    "plot": plot,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -17,9 +369,7 @@ def main(argv: list[str] | None = None) -> int:
         print(USAGE)
         return 0
     command, rest = argv[0], argv[1:]
-    if command == "quickstart":
-        from sb3_gae.quickstart import main as quickstart
-
-        return quickstart(rest)
-    print(f"sb3-gae: unknown command {command!r}\n\n{USAGE}", file=sys.stderr)
-    return 2
+    if command not in COMMANDS:
+        print(f"sb3-gae: unknown command {command!r}\n\n{USAGE}", file=sys.stderr)
+        return 2
+    return COMMANDS[command](rest)

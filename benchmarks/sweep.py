@@ -1,0 +1,409 @@
+"""
+A resumable grid of training runs: (env, variant, seed) cells, where a variant is an algorithm with its
+hyperparameters (for example GAETRPO at one λ). Every finished run is written to ``OUT/runs/<cell>.json``
+at once (learning curve per iteration, wall time, versions, hardware, command), so a killed sweep,
+restarted, loses no finished run and repeats none.
+
+    python benchmarks/sweep.py run benchmarks/grids/fig3_cartpole.yml --out benchmarks/results/fig3 --workers 2
+    python benchmarks/sweep.py report benchmarks/grids/fig3_cartpole.yml --out benchmarks/results/fig3
+
+Past one machine, give every machine the same command with a shared Optuna storage: the grid becomes an
+Optuna study (a ``GridSampler`` over the cell ids, every cell enqueued once by the machine that creates
+the study) and each worker pops the next waiting cell atomically from the storage, so no cell runs twice:
+
+    python benchmarks/sweep.py run GRID --out /shared/disk/fig3 --storage journal:/shared/disk/fig3.journal
+    python benchmarks/sweep.py run GRID --out /shared/disk/fig3 --storage postgresql://user@host/db
+
+Grid files are YAML (read with ``yaml.safe_load``)::
+
+    name: fig3_cartpole
+    envs: [CartPole-v1]
+    env_kwargs: {max_episode_steps: 1000}
+    n_timesteps: 50000
+    seeds: 21                    # or a list
+    variants:
+      - {label: "lambda=0.96", algo: gae_trpo, params: {gae_lambda: 0.96, n_steps: 1000}}
+      - {label: "no value function", algo: gae_trpo, params: {advantage_estimator: no_value_function}}
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import platform
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+GRID_KEYS = {"name", "envs", "env_kwargs", "n_timesteps", "seeds", "variants", "n_envs", "torch_threads", "eval"}
+VARIANT_KEYS = {"label", "algo", "params"}
+
+
+@dataclass(frozen=True)
+class Cell:
+    env: str
+    label: str
+    algo: str
+    params: dict[str, Any] = field(hash=False)
+    seed: int
+
+    @property
+    def cell_id(self) -> str:
+        slug = re.sub(r"[^A-Za-z0-9_.=-]+", "_", f"{self.env}__{self.label}__seed{self.seed}")
+        digest = hashlib.sha1(json.dumps([self.env, self.algo, self.params, self.seed], sort_keys=True).encode()).hexdigest()
+        return f"{slug}__{digest[:8]}"
+
+
+def load_grid(path: str | os.PathLike) -> dict[str, Any]:
+    with open(path, encoding="utf-8") as handle:
+        grid = yaml.safe_load(handle)
+    if not isinstance(grid, dict):
+        raise ValueError(f"{path}: a grid file is a YAML mapping")
+    unknown = set(grid) - GRID_KEYS
+    if unknown:
+        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; allowed: {sorted(GRID_KEYS)}")
+    for i, variant in enumerate(grid.get("variants", [])):
+        bad = set(variant) - VARIANT_KEYS
+        if bad or "algo" not in variant or "label" not in variant:
+            raise ValueError(f"{path}: variants[{i}] needs 'label' and 'algo' (and optional 'params'), got {sorted(variant)}")
+    return grid
+
+
+def cells(grid: dict[str, Any]) -> list[Cell]:
+    seeds = grid.get("seeds", 1)
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    return [
+        Cell(env=env, label=v["label"], algo=v["algo"], params=dict(v.get("params") or {}), seed=seed)
+        for env in grid["envs"]
+        for v in grid["variants"]
+        for seed in seed_list
+    ]
+
+
+def make_model(algo: str, env: Any, params: dict[str, Any], seed: int) -> Any:
+    from sb3_contrib import TRPO
+    from stable_baselines3 import PPO
+
+    from sb3_gae import GAETRPO
+
+    classes = {"gae_trpo": GAETRPO, "trpo": TRPO, "ppo": PPO}
+    if algo not in classes:
+        raise ValueError(f"unknown algo {algo!r}; known: {sorted(classes)}")
+    params = dict(params)
+    policy_kwargs = params.pop("policy_kwargs", None)
+    if isinstance(policy_kwargs, dict) and isinstance(policy_kwargs.get("activation_fn"), str):
+        import torch.nn as nn
+
+        policy_kwargs = {**policy_kwargs, "activation_fn": getattr(nn, policy_kwargs["activation_fn"])}
+    if policy_kwargs is not None:
+        params["policy_kwargs"] = policy_kwargs
+    return classes[algo]("MlpPolicy", env, seed=seed, device="cpu", **params)
+
+
+def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
+    """Train one cell and write its result file atomically; returns the result."""
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+
+    import sb3_gae  # registers the paper's robots
+
+    th.set_num_threads(int(grid.get("torch_threads", 1)))
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "started.log", "a", encoding="utf-8") as log:  # audit trail: one line per run started
+        log.write(f"{cell.cell_id} pid={os.getpid()} host={platform.node()} t={time.time():.3f}\n")
+    env_kwargs = dict(grid.get("env_kwargs") or {})
+    max_steps = env_kwargs.pop("max_episode_steps", None)
+
+    def make_env() -> gym.Env:
+        return gym.make(cell.env, max_episode_steps=max_steps, **env_kwargs)
+
+    venv = make_vec_env(make_env, n_envs=int(grid.get("n_envs", 1)), seed=cell.seed)
+    model = make_model(cell.algo, venv, cell.params, cell.seed)
+    curve: list[dict[str, float]] = []
+    start = time.perf_counter()
+
+    class Curve(BaseCallback):
+        """One row per iteration: the episodes that ended in its batch."""
+
+        def _on_rollout_start(self) -> None:
+            self.returns: list[float] = []
+            self.lengths: list[int] = []
+            self.terms: dict[str, list[float]] = {}
+
+        def _on_step(self) -> bool:
+            for info in self.locals["infos"]:
+                if "episode" in info:
+                    self.returns.append(float(info["episode"]["r"]))
+                    self.lengths.append(int(info["episode"]["l"]))
+                for key in ("x_velocity", "cost"):
+                    if key in info:
+                        self.terms.setdefault(key, []).append(float(info[key]))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            row = {
+                "iteration": len(curve) + 1,
+                "timesteps": int(self.num_timesteps),
+                "wall_s": time.perf_counter() - start,
+                "episodes": len(self.returns),
+                "return_mean": float(np.mean(self.returns)) if self.returns else float("nan"),
+                "length_mean": float(np.mean(self.lengths)) if self.lengths else float("nan"),
+            }
+            row.update({f"{key}_mean": float(np.mean(values)) for key, values in self.terms.items()})
+            curve.append(row)
+
+    model.learn(int(grid["n_timesteps"]), callback=Curve())
+    venv.close()
+    import sb3_contrib
+    import stable_baselines3
+
+    result = {
+        "cell_id": cell.cell_id,
+        "env": cell.env,
+        "label": cell.label,
+        "algo": cell.algo,
+        "params": cell.params,
+        "seed": cell.seed,
+        "n_timesteps": int(grid["n_timesteps"]),
+        "wall_s": time.perf_counter() - start,
+        "curve": curve,
+        "versions": {
+            "sb3_gae": sb3_gae.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "sb3_contrib": sb3_contrib.__version__,
+            "torch": th.__version__,
+            "python": platform.python_version(),
+        },
+        "hardware": {"machine": platform.machine(), "platform": platform.platform(), "cpus": os.cpu_count()},
+        "command": " ".join(sys.argv),
+    }
+    write_result(out, result)
+    return result
+
+
+def write_result(out: Path, result: dict[str, Any]) -> None:
+    runs = out / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    tmp = runs / f".{result['cell_id']}.{os.getpid()}.tmp"
+    tmp.write_text(json.dumps(result, indent=1))
+    os.replace(tmp, runs / f"{result['cell_id']}.json")  # atomic: a result file is whole or absent
+
+
+def finished(out: Path) -> set[str]:
+    runs = out / "runs"
+    return {p.stem for p in runs.glob("*.json")} if runs.exists() else set()
+
+
+def _worker(args: tuple[Cell, dict[str, Any], str]) -> str:
+    cell, grid, out = args
+    run_cell(cell, grid, Path(out))
+    return cell.cell_id
+
+
+def run_local(grid: dict[str, Any], out: Path, workers: int) -> int:
+    todo = [c for c in cells(grid) if c.cell_id not in finished(out)]
+    total = len(cells(grid))
+    done = total - len(todo)
+    print(f"sweep {grid.get('name', '')}: {total} runs, {done} already finished, {len(todo)} to go, {workers} worker(s)")
+    start = time.perf_counter()
+    jobs = [(c, grid, str(out)) for c in todo]
+    if workers <= 1:
+        iterator: Any = map(_worker, jobs)
+        pool = None
+    else:
+        pool = mp.get_context("spawn").Pool(workers)
+        iterator = pool.imap_unordered(_worker, jobs)
+    try:
+        for n, cell_id in enumerate(iterator, start=1):
+            elapsed = time.perf_counter() - start
+            eta = elapsed / n * (len(todo) - n)
+            print(f"[{done + n}/{total}] {cell_id}  elapsed {elapsed:.0f} s, ETA {eta:.0f} s", flush=True)
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
+    return 0
+
+
+def _storage(url: str) -> Any:
+    import optuna
+
+    if url.startswith("journal:"):
+        path = url[len("journal:") :]
+        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(path))
+    return optuna.storages.RDBStorage(url)
+
+
+def run_distributed(grid: dict[str, Any], out: Path, storage_url: str, study_name: str | None = None) -> int:
+    """One worker of a multi-machine sweep: pop waiting cells from the shared study until none is left."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    all_cells = {c.cell_id: c for c in cells(grid)}
+    name = study_name or f"sweep-{grid.get('name', 'grid')}"
+    storage = _storage(storage_url)
+    sampler = optuna.samplers.GridSampler({"cell": sorted(all_cells)})
+    try:
+        study = optuna.create_study(study_name=name, storage=storage, sampler=sampler)
+        for cell_id in sorted(all_cells):  # the creator enqueues every cell exactly once
+            if cell_id not in finished(out):
+                study.enqueue_trial({"cell": cell_id})
+        study.set_user_attr("enqueued", True)
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(study_name=name, storage=storage, sampler=sampler)
+        while not study.user_attrs.get("enqueued"):
+            time.sleep(0.2)
+    total = len(all_cells)
+    while True:
+        waiting = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.WAITING,))
+        if not waiting:
+            break
+        trial = study.ask()  # pops one WAITING trial atomically (or samples a fresh one if another worker won the race)
+        if trial.number not in {t.number for t in waiting}:
+            study.tell(trial, state=optuna.trial.TrialState.PRUNED)  # not an enqueued cell: give it back unused
+            continue
+        cell_id = str(trial.suggest_categorical("cell", sorted(all_cells)))  # the enqueued (fixed) value
+        result = run_cell(all_cells[cell_id], grid, out)
+        final = result["curve"][-1]["return_mean"] if result["curve"] else float("nan")
+        study.tell(trial, float(final) if np.isfinite(final) else 0.0)
+        n_done = len(study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.COMPLETE,)))
+        print(f"[{n_done}/{total}] {cell_id} (worker {os.getpid()})", flush=True)
+    return 0
+
+
+# --------------------------------------------------------------------------------------------- report
+
+
+def load_results(out: Path) -> list[dict[str, Any]]:
+    return [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
+
+
+def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1) -> list[dict[str, Any]]:
+    """Per (env, label): final return (mean of the last 10 % of iterations) and area under the curve, over seeds."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in results:
+        groups.setdefault((r["env"], r["label"]), []).append(r)
+    rows = []
+    for (env, label), runs in sorted(groups.items()):
+        finals, aucs = [], []
+        for r in runs:
+            returns = np.array([row["return_mean"] for row in r["curve"]], dtype=float)
+            returns = returns[np.isfinite(returns)]
+            if returns.size == 0:
+                continue
+            tail = max(1, int(round(last_fraction * returns.size)))
+            finals.append(returns[-tail:].mean())
+            aucs.append(returns.mean())
+        n = len(finals)
+        rows.append(
+            {
+                "env": env,
+                "label": label,
+                "seeds": n,
+                "final_return_mean": float(np.mean(finals)) if n else float("nan"),
+                "final_return_se": float(np.std(finals, ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
+                "auc_mean": float(np.mean(aucs)) if n else float("nan"),
+                "auc_se": float(np.std(aucs, ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
+                "wall_s_mean": float(np.mean([r["wall_s"] for r in runs])),
+            }
+        )
+    return rows
+
+
+def curves(
+    results: list[dict[str, Any]], env: str, key: str = "return_mean"
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per label: iterations, mean and standard error across seeds of ``key`` (runs cut to the shortest)."""
+    by_label: dict[str, list[np.ndarray]] = {}
+    for r in results:
+        if r["env"] == env:
+            by_label.setdefault(r["label"], []).append(np.array([row.get(key, np.nan) for row in r["curve"]], dtype=float))
+    out = {}
+    for label, series in by_label.items():
+        length = min(len(s) for s in series)
+        stack = np.vstack([s[:length] for s in series])
+        mean = np.nanmean(stack, axis=0)
+        se = np.nanstd(stack, axis=0, ddof=1) / np.sqrt(stack.shape[0]) if stack.shape[0] > 1 else np.zeros(length)
+        out[label] = (np.arange(1, length + 1), mean, se)
+    return out
+
+
+def report(grid: dict[str, Any], out: Path) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    results = load_results(out)
+    if not results:
+        print(f"no results in {out / 'runs'}")
+        return 1
+    rows = summarise(results)
+    lines = [
+        "| env | variant | seeds | final return (mean ± s.e.) | area under curve (mean ± s.e.) |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['env']} | {r['label']} | {r['seeds']} | {r['final_return_mean']:.1f} ± {r['final_return_se']:.1f} "
+            f"| {r['auc_mean']:.1f} ± {r['auc_se']:.1f} |"
+        )
+    table = "\n".join(lines)
+    (out / "summary.md").write_text(table + "\n")
+    (out / "summary.json").write_text(json.dumps(rows, indent=1))
+    print(table)
+    for env in sorted({r["env"] for r in results}):
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+        for label, (it, mean, se) in sorted(curves(results, env).items()):
+            for ax, sign in zip(axes, (1.0, -1.0), strict=True):
+                ax.plot(it, sign * mean, label=label)
+                ax.fill_between(it, sign * (mean - se), sign * (mean + se), alpha=0.2)
+        axes[0].set_ylabel("return (mean ± s.e. over seeds)")
+        axes[1].set_ylabel("cost = −return (the paper's axis)")
+        for ax in axes:
+            ax.set_xlabel("policy iteration")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7)
+        fig.suptitle(f"{grid.get('name', '')}: {env}")
+        fig.tight_layout()
+        fig.savefig(out / f"curves_{re.sub(r'[^A-Za-z0-9]+', '_', env)}.png", dpi=90)
+        plt.close(fig)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    run_p = sub.add_parser("run", help="run the grid's unfinished cells")
+    run_p.add_argument("grid")
+    run_p.add_argument("--out", required=True)
+    run_p.add_argument("--workers", type=int, default=1, help="worker processes on this machine")
+    run_p.add_argument("--storage", default=None, help="shared Optuna storage: journal:PATH or an RDB URL")
+    run_p.add_argument("--study-name", default=None)
+    rep_p = sub.add_parser("report", help="tables and plots from the finished runs")
+    rep_p.add_argument("grid")
+    rep_p.add_argument("--out", required=True)
+    args = parser.parse_args(argv)
+    grid = load_grid(args.grid)
+    out = Path(args.out)
+    if args.command == "report":
+        return report(grid, out)
+    out.mkdir(parents=True, exist_ok=True)
+    if args.storage:
+        return run_distributed(grid, out, args.storage, args.study_name)
+    return run_local(grid, out, args.workers)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

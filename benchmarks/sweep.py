@@ -302,7 +302,7 @@ def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1) -> list
             returns = returns[np.isfinite(returns)]
             if returns.size == 0:
                 continue
-            tail = max(1, int(round(last_fraction * returns.size)))
+            tail = max(1, round(last_fraction * returns.size))
             finals.append(returns[-tail:].mean())
             aucs.append(returns.mean())
         n = len(finals)

@@ -81,11 +81,12 @@ def load_grid(path: str | os.PathLike) -> dict[str, Any]:
 def cells(grid: dict[str, Any]) -> list[Cell]:
     seeds = grid.get("seeds", 1)
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    # seed-major order: a sweep stopped half-way has every variant at (nearly) the same number of seeds
     return [
         Cell(env=env, label=v["label"], algo=v["algo"], params=dict(v.get("params") or {}), seed=seed)
+        for seed in seed_list
         for env in grid["envs"]
         for v in grid["variants"]
-        for seed in seed_list
     ]
 
 
@@ -152,6 +153,9 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
             return True
 
         def _on_rollout_end(self) -> None:
+            # train() of the previous iteration ran after its rollout: attach its statistics to that row
+            if curve:
+                curve[-1].update(train_stats(self.model))
             row = {
                 "iteration": len(curve) + 1,
                 "timesteps": int(self.num_timesteps),
@@ -164,6 +168,8 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
             curve.append(row)
 
     model.learn(int(grid["n_timesteps"]), callback=Curve())
+    if curve:
+        curve[-1].update(train_stats(model))
     venv.close()
     import sb3_contrib
     import stable_baselines3
@@ -190,6 +196,22 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     }
     write_result(out, result)
     return result
+
+
+TRAIN_KEYS = (
+    "explained_variance",
+    "explained_variance_after",
+    "value_loss",
+    "value_loss_after",
+    "vf_constraint",
+    "kl_divergence_loss",
+    "is_line_search_success",
+)
+
+
+def train_stats(model: Any) -> dict[str, float]:
+    values = model.logger.name_to_value
+    return {key: float(values[f"train/{key}"]) for key in TRAIN_KEYS if f"train/{key}" in values}
 
 
 def write_result(out: Path, result: dict[str, Any]) -> None:

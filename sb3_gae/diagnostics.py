@@ -647,6 +647,7 @@ def gradient_diagnostics(
         "episodes": len(lengths),
         "mean_episode_length": float(np.mean(lengths)) if lengths else float("nan"),
         "mean_episode_return": float(np.mean(returns)) if returns else float("nan"),
+        "env_steps": int(collector.total_steps),
         "timeouts": int(reference_rollout.timeout_steps.size + sum(r.timeout_steps.size for r in rollouts)),
         "vf_explained_variance": {str(g): vf_ev[g] for g in gammas},
         "normalisation": "g = (1/N) sum_n A_n grad log pi(a_n|s_n), N samples per batch, no advantage standardisation",

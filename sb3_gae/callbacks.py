@@ -29,6 +29,8 @@ HPARAM_ATTRIBUTES = (
     "target_kl",  # δ
     "vf_target_kl",  # ε
     "n_steps",
+    "n_critic_updates",  # sb3-contrib TRPO's critic, for baselines
+    "vf_optimizer",
     "advantage_estimator",
     "normalize_advantage",
 )

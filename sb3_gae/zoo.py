@@ -317,6 +317,17 @@ def _number_like(value: str) -> bool:
     return True
 
 
+def _numeric_parameter(param: inspect.Parameter) -> bool:
+    """Whether a constructor parameter takes a number and never a string (from its annotation, else its default)."""
+    annotation = param.annotation
+    if annotation is inspect.Parameter.empty:
+        default = param.default
+        return isinstance(default, (int, float)) and not isinstance(default, bool)
+    text = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
+    kinds = {part.strip() for part in text.split("|")}
+    return "str" not in kinds and bool(kinds & {"int", "float"})
+
+
 def validate_entry(
     algo: str,
     entry: str,
@@ -367,11 +378,9 @@ def validate_entry(
             fail(key, f"must be a positive integer, got {value!r}")
         if key == "env_kwargs" and not isinstance(value, dict):
             fail(key, f"must be a mapping, got {value!r}")
-        if key in params and isinstance(value, str):
-            default = params[key].default
-            numeric_default = isinstance(default, (int, float)) and not isinstance(default, bool)
+        if key in params and isinstance(value, str) and _numeric_parameter(params[key]):
             schedule = key in SCHEDULE_KEYS and value.startswith("lin_") and _number_like(value[4:])
-            if numeric_default and not schedule:
+            if not schedule:
                 hint = " (a bare 1e-3 is a string in YAML: write !!float 1e-3)" if _number_like(value) else ""
                 fail(key, f"must be a number, got the string {value!r}{hint}")
 

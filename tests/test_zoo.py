@@ -146,6 +146,8 @@ GOOD = "CartPole-v1:\n  n_timesteps: !!float 1e4\n  policy: 'MlpPolicy'\n"
         (GOOD + "  seed: 3\n", r"key 'seed': is set by the zoo's command line \(--seed\)"),
         (GOOD + "  tensorboard_log: runs\n", r"key 'tensorboard_log'"),
         (GOOD + "  target_kl: 1e-3\n", r"key 'target_kl': must be a number, got the string '1e-3' \(a bare 1e-3"),
+        (GOOD + "  vf_target_kl: 5e-2\n", r"key 'vf_target_kl': must be a number, got the string '5e-2'"),
+        (GOOD + "  learning_rate: 1e-3\n", r"key 'learning_rate': must be a number"),
         (GOOD + "  n_envs: 0\n", r"key 'n_envs': must be a positive integer"),
         (GOOD + "  env_kwargs: 3\n", r"key 'env_kwargs': must be a mapping"),
         (

@@ -15,6 +15,7 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutBufferSamples, Schedule
 from stable_baselines3.common.utils import explained_variance
+from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_gae.common.buffers import (
@@ -23,6 +24,7 @@ from sb3_gae.common.buffers import (
     LambdaReturnRolloutBuffer,
     _LambdaReturnMixin,
 )
+from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_supported
 from sb3_gae.common.nan_guard import NonFiniteGuard
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
@@ -168,6 +170,9 @@ class GAETRPO(OnPolicyAlgorithm):
     :param advantage_estimator: ``"gae"``, or ``"no_value_function"``: the paper's baseline without a value
         function (discounted reward-to-go minus the batch-mean return at the same timestep); the value
         network is then held at zero and never trained
+    :param fast_rollouts: Collect rollouts with :func:`sb3_gae.common.fast_rollout.collect_rollouts_fast`, SB3's
+        collector without its per-step Python scaffolding (bitwise the same buffer, same callback hooks); it
+        falls back to SB3's collector for gSDE, squashed outputs and custom policy forwards
     :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
     :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE (-1: once per rollout)
     :param rollout_buffer_class: Rollout buffer class; default :class:`LambdaReturnRolloutBuffer`
@@ -214,6 +219,7 @@ class GAETRPO(OnPolicyAlgorithm):
         normalize_advantage: bool = True,
         sub_sampling_factor: int = 1,
         advantage_estimator: str = "gae",
+        fast_rollouts: bool = True,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
@@ -318,6 +324,7 @@ class GAETRPO(OnPolicyAlgorithm):
         self.sub_sampling_factor = sub_sampling_factor
         self.normalize_advantage = normalize_advantage
         self.advantage_estimator = advantage_estimator
+        self.fast_rollouts = fast_rollouts
         self.policy_step_failures = 0
         self.vf_step_failures = 0
 
@@ -350,7 +357,14 @@ class GAETRPO(OnPolicyAlgorithm):
                     param.zero_()
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_actor_params", "_critic_params"]
+        return [*super()._excluded_save_params(), "_actor_params", "_critic_params", "_lean_policy"]
+
+    def collect_rollouts(
+        self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
+    ) -> bool:
+        if self.fast_rollouts and fast_path_supported(self):
+            return collect_rollouts_fast(self, env, callback, rollout_buffer, n_rollout_steps)
+        return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
 
     def set_parameters(self, *args: Any, **kwargs: Any) -> None:
         super().set_parameters(*args, **kwargs)

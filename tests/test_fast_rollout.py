@@ -1,0 +1,95 @@
+"""The fast collector reproduces SB3's collect_rollouts bit for bit, hooks and locals included."""
+
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.envs import IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
+from stable_baselines3.common.vec_env import VecNormalize
+
+from sb3_gae import GAETRPO
+from sb3_gae.common.fast_rollout import fast_path_supported
+
+LOCAL_NAMES = ("new_obs", "rewards", "dones", "infos", "actions", "clipped_actions", "values", "log_probs", "n_steps")
+
+
+class Recorder(BaseCallback):
+    def __init__(self):
+        super().__init__()
+        self.events, self.seen = [], []
+
+    def _on_rollout_start(self):
+        self.events.append("start")
+
+    def _on_step(self):
+        self.events.append("step")
+        self.seen.append({name: self.locals.get(name) for name in LOCAL_NAMES})
+        return True
+
+    def _on_rollout_end(self):
+        self.events.append("end")
+
+
+def run(fast, env_id, max_episode_steps, normalize=False, seed=0):
+    def env_factory(env_id=env_id):
+        import gymnasium as gym
+
+        return gym.make(env_id, max_episode_steps=max_episode_steps)
+
+    venv = make_vec_env(env_factory, n_envs=2, seed=seed)
+    if normalize:
+        venv = VecNormalize(venv)
+    model = GAETRPO("MlpPolicy", venv, n_steps=100, seed=seed, fast_rollouts=fast)
+    recorder = Recorder()
+    model.learn(400, callback=recorder)  # two iterations: the second rollout uses the updated policy
+    return model, recorder
+
+
+BUFFER_FIELDS = ("observations", "actions", "rewards", "episode_starts", "values", "log_probs", "advantages", "returns")
+
+
+@pytest.mark.parametrize(
+    ("env_id", "max_episode_steps", "normalize"),
+    [
+        ("Pendulum-v1", 60, False),  # Box actions, time-limit truncations (bootstrapped)
+        ("Pendulum-v1", 60, True),  # ... behind VecNormalize
+        ("CartPole-v1", 500, False),  # Discrete actions, terminations only
+        ("CartPole-v1", 25, False),  # Discrete actions, terminations and truncations
+    ],
+    ids=["box-timeouts", "box-vecnormalize", "discrete-no-timeouts", "discrete-timeouts"],
+)
+def test_fast_collector_matches_sb3_bitwise(env_id, max_episode_steps, normalize):
+    fast, fast_rec = run(True, env_id, max_episode_steps, normalize)
+    slow, slow_rec = run(False, env_id, max_episode_steps, normalize)
+    assert fast_path_supported(fast)
+    truncations = sum(info.get("TimeLimit.truncated", False) for step in slow_rec.seen for info in step["infos"])
+    assert (truncations > 0) == (max_episode_steps < 100)
+    for name in BUFFER_FIELDS:
+        np.testing.assert_array_equal(getattr(fast.rollout_buffer, name), getattr(slow.rollout_buffer, name), err_msg=name)
+    assert th.equal(
+        th.nn.utils.parameters_to_vector(fast.policy.parameters()), th.nn.utils.parameters_to_vector(slow.policy.parameters())
+    )
+    # the same hooks in the same order, and the same locals at every step
+    assert fast_rec.events == slow_rec.events
+    assert fast_rec.events.count("start") == 2 and fast_rec.events.count("step") == 200
+    for a, b in zip(fast_rec.seen, slow_rec.seen, strict=True):
+        for name in ("new_obs", "rewards", "dones", "actions", "clipped_actions", "n_steps"):
+            np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+        assert th.equal(a["values"], b["values"]) and th.equal(a["log_probs"], b["log_probs"])
+        assert [sorted(x) for x in a["infos"]] == [sorted(y) for y in b["infos"]]
+    assert fast.num_timesteps == slow.num_timesteps
+    assert [e["r"] for e in fast.ep_info_buffer] == [e["r"] for e in slow.ep_info_buffer]
+
+
+@pytest.mark.parametrize("env_class", [IdentityEnvMultiDiscrete, IdentityEnvMultiBinary])
+def test_fast_collector_other_action_spaces(env_class):
+    models = [GAETRPO("MlpPolicy", env_class(3), n_steps=64, seed=1, fast_rollouts=fast).learn(128) for fast in (True, False)]
+    for name in BUFFER_FIELDS:
+        np.testing.assert_array_equal(getattr(models[0].rollout_buffer, name), getattr(models[1].rollout_buffer, name))
+
+
+def test_gsde_falls_back_to_sb3():
+    model = GAETRPO("MlpPolicy", "Pendulum-v1", use_sde=True, n_steps=64)
+    assert not fast_path_supported(model)
+    model.learn(64)

@@ -90,7 +90,38 @@ def cells(grid: dict[str, Any]) -> list[Cell]:
     ]
 
 
+class RandomPolicy:
+    """Uniform random actions with the learners' per-iteration bookkeeping: the reference level of a task."""
+
+    def __init__(self, env: Any, n_steps: int = 2048, seed: int = 0):
+        import types
+
+        self.env, self.n_steps, self.num_timesteps = env, n_steps, 0
+        self.logger = types.SimpleNamespace(name_to_value={})
+        env.action_space.seed(seed)
+
+    def get_env(self) -> Any:
+        return self.env
+
+    def learn(self, total_timesteps: int, callback: Any) -> RandomPolicy:
+        callback.init_callback(self)
+        self.env.reset()
+        n_envs = self.env.num_envs
+        while self.num_timesteps < total_timesteps:
+            callback.on_rollout_start()
+            for _ in range(self.n_steps):
+                actions = np.stack([self.env.action_space.sample() for _ in range(n_envs)])
+                _, _, _, infos = self.env.step(actions)
+                self.num_timesteps += n_envs
+                callback.update_locals({"infos": infos})
+                callback.on_step()
+            callback.on_rollout_end()
+        return self
+
+
 def make_model(algo: str, env: Any, params: dict[str, Any], seed: int) -> Any:
+    if algo == "random":
+        return RandomPolicy(env, n_steps=int(params.get("n_steps", 2048)), seed=seed)
     from sb3_contrib import TRPO
     from stable_baselines3 import PPO
 
@@ -98,7 +129,7 @@ def make_model(algo: str, env: Any, params: dict[str, Any], seed: int) -> Any:
 
     classes = {"gae_trpo": GAETRPO, "trpo": TRPO, "ppo": PPO}
     if algo not in classes:
-        raise ValueError(f"unknown algo {algo!r}; known: {sorted(classes)}")
+        raise ValueError(f"unknown algo {algo!r}; known: {sorted([*classes, 'random'])}")
     params = dict(params)
     policy_kwargs = params.pop("policy_kwargs", None)
     if isinstance(policy_kwargs, dict) and isinstance(policy_kwargs.get("activation_fn"), str):

@@ -17,9 +17,9 @@ USAGE = """usage: sb3-gae COMMAND [options]
 
 commands:
   quickstart     a short GAETRPO training run on the paper's cart-pole (the README's main job)
-  train          rl-zoo3's train with gae_trpo registered (every zoo option: -n, --n-envs via -params,
-                 --vec-env, --eval-freq, --save-freq, -params, --seed, --tensorboard-log, --progress,
-                 -conf, -optimize with --storage ...); default --algo gae_trpo
+  train          rl-zoo3's train with gae_trpo registered (every zoo option: -n, -params, --vec-env,
+                 --eval-freq, --save-freq, --seed, --tensorboard-log, --progress, -conf, -optimize with
+                 --storage ...), plus --n-envs N (= -params n_envs:N); default --algo gae_trpo
   enjoy          run a trained agent and print its episode returns
   record-video   record a trained agent to MP4 (headless: MUJOCO_GL=egl)
   plot           learning curves of run folders to a PNG
@@ -74,7 +74,11 @@ def train(argv: Sequence[str]) -> int:
     from sb3_gae.zoo import validate_override_keys as check_overrides
 
     register()
-    argv = list(argv)
+    try:
+        argv = _n_envs_to_params(list(argv))
+    except ValueError as e:
+        print(f"sb3-gae train: {e}", file=sys.stderr)
+        return 2
     known, _ = _train_preparser().parse_known_args(argv)
     if known.algo is None:
         argv = ["--algo", ALGO_NAME, *argv]
@@ -98,6 +102,36 @@ def train(argv: Sequence[str]) -> int:
 
     _run_with_argv(zoo_train, "sb3-gae train", argv)
     return 0
+
+
+def _n_envs_to_params(argv: list[str]) -> list[str]:
+    """
+    ``--n-envs N`` (sb3-gae's shorthand; rl-zoo3's train has no such option) becomes ``n_envs:N`` in ``-params``,
+    merged into a ``-params`` already given.
+    """
+    n_envs: str | None = None
+    rest: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token == "--n-envs":
+            if i + 1 >= len(argv):
+                raise ValueError("--n-envs needs a value")
+            n_envs, i = argv[i + 1], i + 2
+            continue
+        if token.startswith("--n-envs="):
+            n_envs = token.split("=", 1)[1]
+        else:
+            rest.append(token)
+        i += 1
+    if n_envs is None:
+        return rest
+    if not n_envs.isdigit() or int(n_envs) < 1:
+        raise ValueError(f"--n-envs must be a positive integer, got {n_envs!r}")
+    for j, token in enumerate(rest):
+        if token in ("-params", "--hyperparams"):
+            return [*rest[: j + 1], f"n_envs:{int(n_envs)}", *rest[j + 1 :]]
+    return [*rest, "-params", f"n_envs:{int(n_envs)}"]
 
 
 def _run_with_argv(function: Callable[[], Any], prog: str, argv: list[str]) -> None:

@@ -37,7 +37,8 @@ REWARD_TERM_TAGS = {
 
 def sb3_gae(*args, cwd, timeout=240):
     """Run ``python -m sb3_gae ARGS`` headless and return the completed process (output checked by the caller)."""
-    env = {**os.environ, "MUJOCO_GL": "egl"}
+    # one torch thread: the runs are tiny, and the test machine's two cores are shared
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
     return subprocess.run(
         [sys.executable, "-m", "sb3_gae", *map(str, args)], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
     )
@@ -58,7 +59,7 @@ def runs(tmp_path_factory):
     check(
         sb3_gae("train", "--algo", "gae_trpo", "--env", "CartPole-v1", "-n", 512, *common, "-params", "n_steps:128", cwd=root)
     )
-    robot = ["train", "--env", ROBOT, "-n", 512, *common, "--vec-env", "subproc", "-params", "n_steps:128", "n_envs:2"]
+    robot = ["train", "--env", ROBOT, "-n", 512, *common, "--vec-env", "subproc", "--n-envs", 2, "-params", "n_steps:128"]
     check(sb3_gae(*robot, cwd=root))
     return root
 
@@ -80,6 +81,7 @@ def test_train_writes_the_run(runs, env_id):
         assert len(evaluations["timesteps"]) >= 1
     config = load_run_yaml(run / env_id / "config.yml")
     assert config["n_steps"] == 128  # -params
+    assert config["n_envs"] == (1 if env_id == "CartPole-v1" else 2)  # --n-envs
     assert config["callback"] == "sb3_gae.callbacks.DashboardCallback"
     assert config["gae_lambda"] == (0.96 if env_id == "CartPole-v1" else 0.98)  # zoo_hyperparams/gae_trpo.yml
     args = load_run_yaml(run / env_id / "args.yml")
@@ -163,13 +165,13 @@ def test_optimize_with_storage(tmp_path, storage, runners, trials_each):
     else:
         pytest.importorskip("sqlalchemy")
         url = handle = f"sqlite:///{tmp_path / 'study.db'}"
-    # random sampler with --seed 5: its first two trials have n_steps = 512, so each takes a few seconds
+    # random sampler with --seed 7: its first two trials use small networks (50, 50 and 64, 64) and n_steps = 1024
     for _ in range(runners):
         check(
             sb3_gae(
                 "train", "--env", "CartPole-v1", "-optimize", "--n-trials", trials_each, "--storage", url,
                 "--study-name", "shared", "-n", 256, "--n-evaluations", 1, "--eval-episodes", 1,
-                "--sampler", "random", "--seed", 5, "--pruner", "none", "--no-optim-plots", "-f", "logs", cwd=tmp_path,
+                "--sampler", "random", "--seed", 7, "--pruner", "none", "--no-optim-plots", "-f", "logs", cwd=tmp_path,
             )
         )  # fmt: skip
     study = optuna.load_study(study_name="shared", storage=handle)
@@ -189,6 +191,21 @@ def test_bad_config_refused_before_training(tmp_path, capsys):
     assert main(["train", "--env", "CartPole-v1", "-params", "n_stepss:64", "-f", str(tmp_path)]) == 2
     assert "unknown key 'n_stepss'" in capsys.readouterr().err
     assert not (tmp_path / "gae_trpo").exists()
+
+
+def test_n_envs_shorthand():
+    from sb3_gae.cli import _n_envs_to_params
+
+    assert _n_envs_to_params(["--env", "X", "--n-envs", "4"]) == ["--env", "X", "-params", "n_envs:4"]
+    assert _n_envs_to_params(["-params", "n_steps:8", "--n-envs=2", "--seed", "1"]) == [
+        "-params",
+        "n_envs:2",
+        "n_steps:8",
+        "--seed",
+        "1",
+    ]
+    assert _n_envs_to_params(["--seed", "1"]) == ["--seed", "1"]
+    assert main(["train", "--n-envs", "0"]) == 2
 
 
 def test_help_and_unknown_command(capsys):

@@ -199,6 +199,35 @@ def _add_unlisted_pages(app, docname, source):  # type: ignore[no-untyped-def]
         source[0] = text + "\n```{toctree}\n:maxdepth: 1\n:caption: More\n\n" + "\n".join(unlisted) + "\n```\n"
 
 
+# -- constructor types of classes ------------------------------------------------------------------
+def _class_types_from_init(app, what, name, obj, options, signature, return_annotation):  # type: ignore[no-untyped-def]
+    """
+    Sphinx reads a class's parameter types with ``typing.get_type_hints(cls)``, which also returns the class
+    attributes' annotations: SB3's ``policy: ActorCriticPolicy`` attribute would replace GAETRPO's
+    ``policy: str | type[ActorCriticPolicy]`` parameter. Record the types of ``__init__`` instead.
+    """
+    if what != "class" or not isinstance(obj, type) or not name.startswith(("sb3_gae", "gae_envs")):
+        return None
+    from sphinx.util import inspect as sphinx_inspect
+    from sphinx.util.typing import stringify_annotation
+
+    try:
+        parameters = sphinx_inspect.signature(obj.__init__, type_aliases=app.config.autodoc_type_aliases).parameters
+    except (TypeError, ValueError):
+        return None
+    document = getattr(app.env, "current_document", None)
+    store = getattr(document, "autodoc_annotations", None)
+    if store is None:  # Sphinx < 8
+        store = app.env.temp_data.setdefault("annotations", {})
+    mode = "smart" if app.config.autodoc_typehints_format == "short" else "fully-qualified"
+    store[name] = {
+        param.name: stringify_annotation(param.annotation, mode)
+        for param in parameters.values()
+        if param.annotation is not param.empty and param.name != "self"
+    }
+    return None
+
+
 def _reread_index(app, env, added, changed, removed):  # type: ignore[no-untyped-def]
     return [app.config.root_doc]  # its "More" toctree depends on which pages exist
 
@@ -206,5 +235,6 @@ def _reread_index(app, env, added, changed, removed):  # type: ignore[no-untyped
 def setup(app):  # type: ignore[no-untyped-def]
     app.connect("source-read", _add_unlisted_pages)
     app.connect("env-get-outdated", _reread_index)
+    app.connect("autodoc-process-signature", _class_types_from_init)
     app.connect("missing-reference", _resolve_public_names)
     app.connect("autodoc-process-docstring", _escape_maths)

@@ -23,6 +23,7 @@ commands:
   enjoy          run a trained agent and print its episode returns
   record-video   record a trained agent to MP4 (headless: MUJOCO_GL=egl)
   plot           learning curves of run folders to a PNG
+  gradient-diagnostics  bias and variance of the policy gradient against λ and γ (docs/diagnostics.md)
 
 `sb3-gae COMMAND --help` lists a command's options. Guide: docs/zoo.md.
 """
@@ -388,12 +389,19 @@ def _quickstart(argv: Sequence[str]) -> int:
     return quickstart(list(argv))
 
 
+def _gradient_diagnostics(argv: Sequence[str]) -> int:
+    from sb3_gae.diagnostics import main as gradient_diagnostics
+
+    return gradient_diagnostics(list(argv))
+
+
 COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "quickstart": _quickstart,
     "train": train,
     "enjoy": enjoy,
     "record-video": record_video,
     "plot": plot,
+    "gradient-diagnostics": _gradient_diagnostics,
 }
 
 

@@ -66,7 +66,9 @@ __all__ = [
     "gradient_diagnostics",
     "main",
     "plot_diagnostics",
+    "plot_table",
     "policy_gradients",
+    "read_table",
     "write_diagnostics",
 ]
 
@@ -686,10 +688,46 @@ def plot_diagnostics(result: GradientDiagnostics, path: str, title: str | None =
     :param path: the PNG to write
     :param title: the figure title
     """
+    plot_table(result.rows, result.metadata, path, title)
+
+
+def read_table(path: str) -> list[dict[str, Any]]:
+    """
+    Read a ``diagnostics.csv`` back into the rows :func:`gradient_diagnostics` returned (to re-plot offline).
+
+    :param path: the CSV
+    :return: one dict per row, keys :data:`COLUMNS`
+    """
+    rows = []
+    with open(path, newline="") as handle:
+        for raw in csv.DictReader(handle):
+            row: dict[str, Any] = {}
+            for key, value in raw.items():
+                if key == "estimator":
+                    row[key] = value
+                elif key in ("n_batches", "batch_size"):
+                    row[key] = int(value)
+                else:
+                    row[key] = None if value == "" else float(value)
+            rows.append(row)
+    return rows
+
+
+def plot_table(rows: list[dict[str, Any]], metadata: dict[str, Any], path: str, title: str | None = None) -> None:
+    """
+    :func:`plot_diagnostics` from the table and the metadata (e.g. read back with :func:`read_table` and
+    ``diagnostics.json``).
+
+    :param rows: the summary table
+    :param metadata: needs ``gammas``, and for the default title ``n_batches``, ``batch_size`` and
+        ``reference_batch_size``
+    :param path: the PNG to write
+    :param title: the figure title; default ``metadata["title"]`` if present
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    gammas = result.metadata["gammas"]
+    gammas = metadata["gammas"]
     fig = Figure(figsize=(5.0 * len(gammas) + 1.0, 7.0), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, len(gammas), squeeze=False, sharex="col", height_ratios=[2, 1])
@@ -699,8 +737,8 @@ def plot_diagnostics(result: GradientDiagnostics, path: str, title: str | None =
         "mse": ("k", "MSE (bias² + variance)"),
     }
     for col, gamma in enumerate(gammas):
-        gae = [r for r in result.rows if r["gamma"] == gamma and r["estimator"] == GAE]
-        nvf = [r for r in result.rows if r["gamma"] == gamma and r["estimator"] == NO_VALUE_FUNCTION]
+        gae = [r for r in rows if r["gamma"] == gamma and r["estimator"] == GAE]
+        nvf = [r for r in rows if r["gamma"] == gamma and r["estimator"] == NO_VALUE_FUNCTION]
         x = np.arange(len(gae))
         ax, ax_cos = axes[0, col], axes[1, col]
         norm = gae[0]["ref_norm2"] or 1.0
@@ -729,9 +767,10 @@ def plot_diagnostics(result: GradientDiagnostics, path: str, title: str | None =
         if col == 0:
             ax.legend(fontsize=8, loc="best")
             ax_cos.legend(fontsize=8, loc="lower left")
-    meta = result.metadata
+    meta = metadata
     fig.suptitle(
         title
+        or meta.get("title")
         or f"policy-gradient estimator: K = {meta['n_batches']} batches of {meta['batch_size']}, "
         f"reference {meta['reference_batch_size']} samples"
     )
@@ -761,6 +800,8 @@ def write_diagnostics(result: GradientDiagnostics, out_dir: str, title: str | No
         result.parameter_rows,
         ("gamma", "estimator", "lam", "parameter", "numel", "variance", "bias2_raw", "bias2_floor", "ref_norm2"),
     )
+    if title is not None:
+        result.metadata["title"] = title
     with open(paths["json"], "w") as handle:
         json.dump(result.metadata, handle, indent=2, sort_keys=True)
     plot_diagnostics(result, paths["png"], title)

@@ -26,7 +26,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 
-from sb3_gae import GAETRPO
+from sb3_gae import GAETRPO, cli
 from sb3_gae import diagnostics as diag
 from sb3_gae.common.buffers import lambda_return_advantages
 from sb3_gae.gae_trpo.gae_trpo import actor_critic_parameters
@@ -476,6 +476,11 @@ def test_cli_loads_a_saved_model(tmp_path):
     out = tmp_path / "diag"
     argv = ["--model", str(tmp_path / "model.zip"), "--env", "CartPole-v1", "--lambdas", "0,1", "--batches", "2"]
     argv += ["--reference-steps", "64", "--reference-chunks", "2", "--out", str(out), "--quiet"]
-    assert diag.main(argv) == 0
+    assert cli.main(["gradient-diagnostics", *argv]) == 0  # through the sb3-gae command
     meta = json.loads((out / "diagnostics.json").read_text())
     assert meta["n_steps"] == 32 and meta["model"].endswith("model.zip")
+    # the PNG can be redrawn offline from the CSV and the JSON
+    rows = diag.read_table(str(out / "diagnostics.csv"))
+    assert rows[0]["estimator"] == "gae" and rows[0]["lam"] == 0.0 and rows[-1]["lam"] is None
+    diag.plot_table(rows, meta, str(tmp_path / "again.png"))
+    assert (tmp_path / "again.png").stat().st_size > 10_000

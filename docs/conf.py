@@ -33,6 +33,7 @@ extensions = [
     "sphinx.ext.viewcode",
     "env_cards",  # docs/_ext/env_cards.py: renders the Markdown env cards of gae_envs' class docstrings
     "api_modules",  # docs/_ext/api_modules.py: an API section for every module of the packages
+    "benchmark_results",  # docs/_ext/benchmark_results.py: every committed result in benchmarks/results/
 ]
 
 source_suffix = {".md": "markdown"}

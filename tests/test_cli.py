@@ -1,5 +1,6 @@
 """The ``sb3-gae`` command line end to end, each command in a subprocess with tiny budgets."""
 
+import importlib.util
 import math
 import os
 import subprocess
@@ -154,6 +155,16 @@ def test_plot_writes_png(runs, tmp_path):
     assert "2 runs" in result.stdout
     assert output.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert output.stat().st_size > 10_000
+
+
+@pytest.mark.skipif(
+    not all(importlib.util.find_spec(m) for m in ("seaborn", "scipy")), reason="rl_zoo3.plots needs seaborn and scipy"
+)
+def test_rl_zoo3_plots_read_our_runs(runs):
+    """rl-zoo3's own plot script works on sb3-gae's run folders (it needs seaborn and scipy, which the zoo extra lacks)."""
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    command = [sys.executable, "-m", "rl_zoo3.plots.plot_train", "-a", "gae_trpo", "-e", ROBOT, "-f", "logs", "-w", "1"]
+    check(subprocess.run(command, cwd=runs, env=env, capture_output=True, text=True, timeout=120))
 
 
 @pytest.mark.parametrize(("storage", "runners", "trials_each"), [("journal", 1, 2), ("rdb", 2, 1)])

@@ -78,8 +78,19 @@ def test_budget_convention():
     assert cut_budgets("model.learn(n_steps)") == "model.learn(n_steps)"  # only literals
 
 
+@pytest.fixture
+def one_torch_thread():
+    """The examples' networks are tiny: more threads only contend for the shared cores."""
+    import torch as th
+
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(threads)
+
+
 @pytest.mark.parametrize("page", PAGES_WITH_PYTHON, ids=rel)
-def test_python_examples_run(page, tmp_path, monkeypatch):
+def test_python_examples_run(page, tmp_path, monkeypatch, one_torch_thread):
     """Every ```python block of the page, in order, in one namespace, budgets cut (see the module docstring)."""
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MUJOCO_GL", os.environ.get("MUJOCO_GL", "egl"))

@@ -55,7 +55,9 @@ def _entries():
 
 def test_yaml_files_shipped_and_found():
     assert {p.name for p in YAML_FILES} >= {"gae_trpo.yml", "trpo.yml", "ppo.yml"}
-    assert hyperparams_dir().resolve() == ZOO_DIR  # a source checkout / editable install
+    # the checkout's folder (source tree, editable install) or the wheel's copy of it
+    for path in YAML_FILES:
+        assert (hyperparams_dir() / path.name).read_text() == path.read_text()
 
 
 @pytest.mark.parametrize("path", YAML_FILES, ids=lambda p: p.stem)

@@ -760,7 +760,8 @@ def plot_table(rows: list[dict[str, Any]], metadata: dict[str, Any], path: str, 
         if nvf:
             ax_cos.axhline(nvf[0]["cosine"], color="C2", ls="--", lw=1)
             ax_cos.axhline(nvf[0]["cosine_batch"], color="C1", ls="--", lw=1)
-        ax_cos.set_ylim(min(-0.05, *(r["cosine_batch"] for r in gae)) - 0.05, 1.05)
+        lowest = min(-0.05, *(r[key] for r in gae + nvf for key in ("cosine", "cosine_batch") if math.isfinite(r[key])))
+        ax_cos.set_ylim(lowest - 0.05, 1.05)
         ax_cos.set_ylabel("cosine to g_ref")
         ax_cos.set_xticks(x, [f"{r['lam']:g}" for r in gae])
         ax_cos.set_xlabel("λ   (dashed: no value function)")

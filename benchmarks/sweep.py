@@ -374,25 +374,54 @@ def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1) -> list
     return rows
 
 
+def _series(run: dict[str, Any], key: str) -> np.ndarray:
+    if key == "cost":  # the paper's axis: cost = −return
+        return -np.array([row["return_mean"] for row in run["curve"]], dtype=float)
+    return np.array([row.get(key, np.nan) for row in run["curve"]], dtype=float)
+
+
 def curves(
-    results: list[dict[str, Any]], env: str, key: str = "return_mean"
+    results: list[dict[str, Any]], env: str, key: str = "return_mean", x: str = "iteration"
 ) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Per label: iterations, mean and standard error across seeds of ``key`` (runs cut to the shortest)."""
-    by_label: dict[str, list[np.ndarray]] = {}
+    """Per label: x (iteration, timesteps or wall time), mean and standard error over seeds of ``key``."""
+    by_label: dict[str, list[dict[str, Any]]] = {}
     for r in results:
         if r["env"] == env:
-            by_label.setdefault(r["label"], []).append(np.array([row.get(key, np.nan) for row in r["curve"]], dtype=float))
+            by_label.setdefault(r["label"], []).append(r)
     out = {}
-    for label, series in by_label.items():
-        length = min(len(s) for s in series)
-        stack = np.vstack([s[:length] for s in series])
-        mean = np.nanmean(stack, axis=0)
-        se = np.nanstd(stack, axis=0, ddof=1) / np.sqrt(stack.shape[0]) if stack.shape[0] > 1 else np.zeros(length)
-        out[label] = (np.arange(1, length + 1), mean, se)
+    for label, runs in by_label.items():
+        length = min(len(r["curve"]) for r in runs)  # runs cut to the shortest
+        stack = np.vstack([_series(r, key)[:length] for r in runs])
+        with np.errstate(all="ignore"):
+            mean = np.nanmean(stack, axis=0)
+            se = np.nanstd(stack, axis=0, ddof=1) / np.sqrt(stack.shape[0]) if stack.shape[0] > 1 else np.zeros(length)
+        xs = np.array([np.mean([r["curve"][i][x] for r in runs]) for i in range(length)], dtype=float)
+        out[label] = (xs, mean, se)
     return out
 
 
-def report(grid: dict[str, Any], out: Path) -> int:
+def write_curves_csv(results: list[dict[str, Any]], path: Path) -> None:
+    """Every per-iteration row of every run, flat: the raw material of every plot."""
+    import csv
+
+    keys = sorted({k for r in results for row in r["curve"] for k in row})
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["env", "label", "seed", *keys])
+        for r in sorted(results, key=lambda r: (r["env"], r["label"], r["seed"])):
+            for row in r["curve"]:
+                writer.writerow([r["env"], r["label"], r["seed"], *[row.get(k, "") for k in keys]])
+
+
+METRIC_LABELS = {
+    "return_mean": "return",
+    "cost": "cost = −return (the paper's axis)",
+    "x_velocity_mean": "forward velocity (m/s)",
+    "explained_variance": "explained variance of V_old",
+}
+
+
+def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration") -> int:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -415,19 +444,20 @@ def report(grid: dict[str, Any], out: Path) -> int:
     table = "\n".join(lines)
     (out / "summary.md").write_text(table + "\n")
     (out / "summary.json").write_text(json.dumps(rows, indent=1))
+    write_curves_csv(results, out / "curves.csv")
     print(table)
     for env in sorted({r["env"] for r in results}):
-        fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-        for label, (it, mean, se) in sorted(curves(results, env).items()):
-            for ax, sign in zip(axes, (1.0, -1.0), strict=True):
-                ax.plot(it, sign * mean, label=label)
-                ax.fill_between(it, sign * (mean - se), sign * (mean + se), alpha=0.2)
-        axes[0].set_ylabel("return (mean ± s.e. over seeds)")
-        axes[1].set_ylabel("cost = −return (the paper's axis)")
-        for ax in axes:
-            ax.set_xlabel("policy iteration")
+        fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.5), squeeze=False)
+        for ax, metric in zip(axes[0], metrics, strict=True):
+            for label, (xs, mean, se) in sorted(curves(results, env, metric, x).items()):
+                if np.all(np.isnan(mean)):
+                    continue
+                ax.plot(xs, mean, label=label)
+                ax.fill_between(xs, mean - se, mean + se, alpha=0.2)
+            ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} (mean ± s.e.)")
+            ax.set_xlabel({"iteration": "policy iteration", "timesteps": "timesteps", "wall_s": "wall time (s)"}[x])
             ax.grid(alpha=0.3)
-        axes[0].legend(fontsize=7)
+        axes[0][0].legend(fontsize=7)
         fig.suptitle(f"{grid.get('name', '')}: {env}")
         fig.tight_layout()
         fig.savefig(out / f"curves_{re.sub(r'[^A-Za-z0-9]+', '_', env)}.png", dpi=90)
@@ -447,11 +477,13 @@ def main(argv: list[str] | None = None) -> int:
     rep_p = sub.add_parser("report", help="tables and plots from the finished runs")
     rep_p.add_argument("grid")
     rep_p.add_argument("--out", required=True)
+    rep_p.add_argument("--metrics", nargs="+", default=["return_mean", "cost"], help="curve keys (cost = −return)")
+    rep_p.add_argument("--x", choices=["iteration", "timesteps", "wall_s"], default="iteration")
     args = parser.parse_args(argv)
     grid = load_grid(args.grid)
     out = Path(args.out)
     if args.command == "report":
-        return report(grid, out)
+        return report(grid, out, args.metrics, args.x)
     out.mkdir(parents=True, exist_ok=True)
     if args.storage:
         return run_distributed(grid, out, args.storage, args.study_name)

@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     model.learn(args.timesteps, progress_bar=True, tb_log_name=f"GAETRPO_{args.env}")
     elapsed = time.perf_counter() - start
+    os.makedirs(os.path.dirname(args.save_path) or ".", exist_ok=True)
     model.save(args.save_path)
     loaded = GAETRPO.load(args.save_path)
     mean_return, std_return = evaluate_policy(loaded, env, n_eval_episodes=10, deterministic=True)

@@ -13,6 +13,8 @@ Boundaries follow SB3's ``collect_rollouts`` conventions:
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch as th
 from gymnasium import spaces
@@ -135,23 +137,41 @@ class _LambdaReturnMixin:
     timesteps: np.ndarray
     pos: int
 
-    def _init_lambda(self, vf_lambda: float | None, advantage_estimator: str) -> None:
+    def __init__(
+        self,
+        buffer_size: int,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        device: th.device | str = "auto",
+        gae_lambda: float = 1.0,
+        gamma: float = 0.99,
+        n_envs: int = 1,
+        vf_lambda: float | None = 1.0,
+        advantage_estimator: str = "gae",
+    ):
         if advantage_estimator not in ADVANTAGE_ESTIMATORS:
             raise ValueError(f"advantage_estimator must be one of {ADVANTAGE_ESTIMATORS}, got {advantage_estimator!r}")
         self.vf_lambda = vf_lambda
         self.advantage_estimator = advantage_estimator
+        # the next class in the MRO is SB3's RolloutBuffer or DictRolloutBuffer
+        super().__init__(  # type: ignore[call-arg]
+            buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs
+        )
 
-    def _reset_timesteps(self) -> None:
+    def reset(self) -> None:
+        super().reset()  # type: ignore[misc]
         self.timesteps = np.zeros((self.buffer_size, self.n_envs), dtype=np.int64)
         if not hasattr(self, "_episode_step"):
             # Carried across rollouts: an episode may continue from one batch into the next.
             self._episode_step = np.zeros(self.n_envs, dtype=np.int64)
 
-    def _record_timestep(self, episode_start: np.ndarray) -> None:
+    def add(self, obs: Any, action: np.ndarray, reward: np.ndarray, episode_start: np.ndarray, *args: Any) -> None:
+        """SB3's ``add`` (value and log-probability follow), plus the index of each sample within its episode."""
         starts = np.asarray(episode_start, dtype=bool).reshape(self.n_envs)
         self._episode_step[starts] = 0
         self.timesteps[self.pos] = self._episode_step
         self._episode_step += 1
+        super().add(obs, action, reward, episode_start, *args)  # type: ignore[misc]
 
     def _observation_arrays(self) -> dict[str, np.ndarray]:
         raise NotImplementedError
@@ -208,41 +228,6 @@ class LambdaReturnRolloutBuffer(_LambdaReturnMixin, RolloutBuffer):
         batch-mean return at the same episode timestep)
     """
 
-    timesteps: np.ndarray
-
-    def __init__(
-        self,
-        buffer_size: int,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        device: th.device | str = "auto",
-        gae_lambda: float = 1.0,
-        gamma: float = 0.99,
-        n_envs: int = 1,
-        vf_lambda: float | None = 1.0,
-        advantage_estimator: str = "gae",
-    ):
-        self._init_lambda(vf_lambda, advantage_estimator)
-        super().__init__(
-            buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs
-        )
-
-    def reset(self) -> None:
-        super().reset()
-        self._reset_timesteps()
-
-    def add(
-        self,
-        obs: np.ndarray,
-        action: np.ndarray,
-        reward: np.ndarray,
-        episode_start: np.ndarray,
-        value: th.Tensor,
-        log_prob: th.Tensor,
-    ) -> None:
-        self._record_timestep(episode_start)
-        super().add(obs, action, reward, episode_start, value, log_prob)
-
     def _observation_arrays(self) -> dict[str, np.ndarray]:
         return {"observations": self.observations}
 
@@ -251,41 +236,6 @@ class LambdaReturnDictRolloutBuffer(_LambdaReturnMixin, DictRolloutBuffer):
     """
     Dict-observation twin of :class:`LambdaReturnRolloutBuffer` (same parameters).
     """
-
-    timesteps: np.ndarray
-
-    def __init__(
-        self,
-        buffer_size: int,
-        observation_space: spaces.Dict,
-        action_space: spaces.Space,
-        device: th.device | str = "auto",
-        gae_lambda: float = 1.0,
-        gamma: float = 0.99,
-        n_envs: int = 1,
-        vf_lambda: float | None = 1.0,
-        advantage_estimator: str = "gae",
-    ):
-        self._init_lambda(vf_lambda, advantage_estimator)
-        super().__init__(
-            buffer_size, observation_space, action_space, device, gae_lambda=gae_lambda, gamma=gamma, n_envs=n_envs
-        )
-
-    def reset(self) -> None:
-        super().reset()
-        self._reset_timesteps()
-
-    def add(  # type: ignore[override]
-        self,
-        obs: dict[str, np.ndarray],
-        action: np.ndarray,
-        reward: np.ndarray,
-        episode_start: np.ndarray,
-        value: th.Tensor,
-        log_prob: th.Tensor,
-    ) -> None:
-        self._record_timestep(episode_start)
-        super().add(obs, action, reward, episode_start, value, log_prob)
 
     def _observation_arrays(self) -> dict[str, np.ndarray]:
         return {f"observations[{key!r}]": value for key, value in self.observations.items()}

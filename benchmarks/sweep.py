@@ -44,7 +44,18 @@ from typing import Any
 import numpy as np
 import yaml
 
-GRID_KEYS = {"name", "envs", "env_kwargs", "n_timesteps", "seeds", "variants", "n_envs", "torch_threads", "eval"}
+GRID_KEYS = {
+    "name",
+    "envs",
+    "env_kwargs",
+    "n_timesteps",
+    "seeds",
+    "variants",
+    "n_envs",
+    "torch_threads",
+    "eval",
+    "summary_metric",
+}
 VARIANT_KEYS = {"label", "algo", "params"}
 
 
@@ -129,7 +140,7 @@ def make_model(algo: str, env: Any, params: dict[str, Any], seed: int) -> Any:
 
     classes = {"gae_trpo": GAETRPO, "trpo": TRPO, "ppo": PPO}
     if algo not in classes:
-        raise ValueError(f"unknown algo {algo!r}; known: {sorted([*classes, 'random'])}")
+        raise ValueError(f"unknown algo {algo!r}; known: {sorted([*classes, 'random'])} and zoo:<any rl-zoo3 algo>")
     params = dict(params)
     policy_kwargs = params.pop("policy_kwargs", None)
     if isinstance(policy_kwargs, dict) and isinstance(policy_kwargs.get("activation_fn"), str):
@@ -141,6 +152,64 @@ def make_model(algo: str, env: Any, params: dict[str, Any], seed: int) -> Any:
     return classes[algo]("MlpPolicy", env, seed=seed, device="cpu", **params)
 
 
+def run_zoo_cell(cell: Cell, grid: dict[str, Any], out: Path) -> list[dict[str, float]]:
+    """
+    Train one cell through rl-zoo3's own machinery (``sb3-gae train --algo ALGO``, the zoo settings of
+    ``zoo_hyperparams/`` or rl-zoo3's), and read back its periodic evaluations (``evaluations.npz``) and
+    its training episodes (``*.monitor.csv``): one curve row per evaluation.
+    """
+    import subprocess
+
+    algo = cell.algo.split(":", 1)[1]
+    folder = out / "zoo" / cell.cell_id
+    if folder.exists():  # a half-finished earlier attempt of this cell: start it again from scratch
+        import shutil
+
+        shutil.rmtree(folder)
+    eval_cfg = grid.get("eval") or {}
+    command = [
+        sys.executable, "-m", "sb3_gae", "train", "--algo", algo, "--env", cell.env, "--seed", str(cell.seed),
+        "-f", str(folder), "-n", str(int(grid["n_timesteps"])), "--num-threads", str(int(grid.get("torch_threads", 1))),
+        "--eval-freq", str(int(eval_cfg.get("freq", 25000))), "--eval-episodes", str(int(eval_cfg.get("episodes", 5))),
+        "--device", "cpu",
+    ]  # fmt: skip
+    for key, value in cell.params.items():
+        command += ["-params", f"{key}:{value!r}"]
+    subprocess.run(command, check=True, stdout=subprocess.DEVNULL)
+    run_dirs = sorted((folder / algo).glob(f"{cell.env}_*"))
+    if not run_dirs:
+        raise RuntimeError(f"sb3-gae train wrote no run folder under {folder / algo}")
+    run_dir = run_dirs[-1]
+    evaluations = np.load(run_dir / "evaluations.npz")
+    # training episodes, all envs: (cumulative steps, wall time) to place each evaluation in wall time
+    steps, walls, returns = [], [], []
+    for monitor in sorted(run_dir.glob("*.monitor.csv")):
+        data = np.genfromtxt(monitor, delimiter=",", skip_header=2, names=["r", "l", "t"], ndmin=1)
+        walls.extend(np.atleast_1d(data["t"]).tolist())
+        steps.extend(np.atleast_1d(data["l"]).tolist())
+        returns.extend(np.atleast_1d(data["r"]).tolist())
+    order = np.argsort(walls)
+    wall_sorted = np.asarray(walls)[order]
+    cum_steps = np.cumsum(np.asarray(steps)[order])
+    train_returns = np.asarray(returns)[order]
+    curve = []
+    for i, (timestep, results) in enumerate(zip(evaluations["timesteps"], evaluations["results"], strict=True)):
+        done = cum_steps <= timestep
+        recent = train_returns[done][-10:]
+        curve.append(
+            {
+                "iteration": i + 1,
+                "timesteps": int(timestep),
+                "wall_s": float(np.interp(timestep, cum_steps, wall_sorted)) if cum_steps.size else float("nan"),
+                "eval_return_mean": float(np.mean(results)),
+                "eval_return_std": float(np.std(results)),
+                "return_mean": float(np.mean(recent)) if recent.size else float("nan"),
+                "episodes": int(done.sum()),
+            }
+        )
+    return curve
+
+
 def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     """Train one cell and write its result file atomically; returns the result."""
     import gymnasium as gym
@@ -148,7 +217,7 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
 
-    import sb3_gae  # registers the paper's robots
+    import sb3_gae  # noqa: F401  (registers the paper's robots)
 
     th.set_num_threads(int(grid.get("torch_threads", 1)))
     out.mkdir(parents=True, exist_ok=True)
@@ -160,10 +229,13 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     def make_env() -> gym.Env:
         return gym.make(cell.env, max_episode_steps=max_steps, **env_kwargs)
 
+    start = time.perf_counter()
+    curve: list[dict[str, float]] = []
+    if cell.algo.startswith("zoo:"):
+        curve = run_zoo_cell(cell, grid, out)
+        return _finish(cell, grid, out, curve, start)
     venv = make_vec_env(make_env, n_envs=int(grid.get("n_envs", 1)), seed=cell.seed)
     model = make_model(cell.algo, venv, cell.params, cell.seed)
-    curve: list[dict[str, float]] = []
-    start = time.perf_counter()
 
     class Curve(BaseCallback):
         """One row per iteration: the episodes that ended in its batch."""
@@ -202,8 +274,15 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     if curve:
         curve[-1].update(train_stats(model))
     venv.close()
+    return _finish(cell, grid, out, curve, start)
+
+
+def _finish(cell: Cell, grid: dict[str, Any], out: Path, curve: list[dict[str, float]], start: float) -> dict[str, Any]:
     import sb3_contrib
     import stable_baselines3
+    import torch as th
+
+    import sb3_gae
 
     result = {
         "cell_id": cell.cell_id,
@@ -342,8 +421,8 @@ def load_results(out: Path) -> list[dict[str, Any]]:
     return [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
 
 
-def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1) -> list[dict[str, Any]]:
-    """Per (env, label): final return (mean of the last 10 % of iterations) and area under the curve, over seeds."""
+def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: str = "return_mean") -> list[dict[str, Any]]:
+    """Per (env, label): final ``key`` (mean of the last 10 % of curve rows) and area under the curve, over seeds."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in results:
         groups.setdefault((r["env"], r["label"]), []).append(r)
@@ -351,7 +430,7 @@ def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1) -> list
     for (env, label), runs in sorted(groups.items()):
         finals, aucs = [], []
         for r in runs:
-            returns = np.array([row["return_mean"] for row in r["curve"]], dtype=float)
+            returns = np.array([row.get(key, np.nan) for row in r["curve"]], dtype=float)
             returns = returns[np.isfinite(returns)]
             if returns.size == 0:
                 continue
@@ -418,6 +497,7 @@ METRIC_LABELS = {
     "cost": "cost = −return (the paper's axis)",
     "x_velocity_mean": "forward velocity (m/s)",
     "explained_variance": "explained variance of V_old",
+    "eval_return_mean": "evaluation return (deterministic)",
 }
 
 

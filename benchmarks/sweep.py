@@ -492,6 +492,26 @@ def write_curves_csv(results: list[dict[str, Any]], path: Path) -> None:
                 writer.writerow([r["env"], r["label"], r["seed"], *[row.get(k, "") for k in keys]])
 
 
+def lambda_verdicts(rows: list[dict[str, Any]]) -> list[str]:
+    """One line per env of a λ sweep: is the λ that learns fastest (largest area under the curve) in [0.92, 0.98]?"""
+    verdicts = []
+    for env in sorted({r["env"] for r in rows}):
+        lams = [
+            (float(m.group(1)), r) for r in rows if r["env"] == env and (m := re.fullmatch(r"lambda=([0-9.]+)", r["label"]))
+        ]
+        if len(lams) < 2:
+            continue
+        best_lam, best = max(lams, key=lambda item: item[1]["auc_mean"])
+        final_lam, _ = max(lams, key=lambda item: item[1]["final_return_mean"])
+        inside = 0.92 <= best_lam <= 0.98
+        verdicts.append(
+            f"**{env}**: fastest learning (largest area under the curve) at λ = {best_lam:g} "
+            f"({best['auc_mean']:.1f} ± {best['auc_se']:.1f}), {'inside' if inside else 'outside'} the paper's "
+            f"[0.92, 0.98]; best final return at λ = {final_lam:g}."
+        )
+    return verdicts
+
+
 METRIC_LABELS = {
     "return_mean": "return",
     "cost": "cost = −return (the paper's axis)",
@@ -521,6 +541,7 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
             f"| {r['env']} | {r['label']} | {r['seeds']} | {r['final_return_mean']:.1f} ± {r['final_return_se']:.1f} "
             f"| {r['auc_mean']:.1f} ± {r['auc_se']:.1f} |"
         )
+    lines += ["", *lambda_verdicts(rows)]
     table = "\n".join(lines)
     (out / "summary.md").write_text(table + "\n")
     (out / "summary.json").write_text(json.dumps(rows, indent=1))

@@ -54,6 +54,8 @@ def test_results_per_run_and_report(tmp_path):
     assert {row["label"] for row in summary} == {"lambda=0", "lambda=1"}
     assert all(row["seeds"] == 2 for row in summary)
     assert (out / "curves_CartPole_v1.png").stat().st_size > 1000
+    best = max(summary, key=lambda row: row["auc_mean"])["label"].split("=")[1]
+    assert f"at λ = {best} " in (out / "summary.md").read_text()  # the verdict names the fastest λ
     # a second run finds everything done and runs nothing
     again = sweep("run", grid, "--out", out)
     assert "4 already finished, 0 to go" in again.stdout

@@ -521,6 +521,33 @@ METRIC_LABELS = {
 }
 
 
+def _lambda_of(label: str) -> float | None:
+    match = re.fullmatch(r"lambda=([0-9.]+)", label)
+    return float(match.group(1)) if match else None
+
+
+def _label_order(label: str) -> tuple[int, float, str]:
+    lam = _lambda_of(label)
+    return (0, lam, label) if lam is not None else (1, 0.0, label)
+
+
+def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
+    """λ variants on one colour scale (ordered by λ), everything else in dashed distinct colours."""
+    import matplotlib.pyplot as plt
+
+    lams = sorted(lam for label in labels if (lam := _lambda_of(label)) is not None)
+    scale = plt.get_cmap("viridis")
+    others = iter(["black", "tab:red", "tab:orange", "tab:gray", "tab:purple", "tab:brown"])
+    styles: dict[str, tuple[Any, str]] = {}
+    for label in labels:
+        lam = _lambda_of(label)
+        if lam is not None:
+            styles[label] = (scale(lams.index(lam) / max(1, len(lams) - 1) * 0.9), "-")
+        else:
+            styles[label] = (next(others, "tab:gray"), "--" if len(lams) else "-")
+    return styles
+
+
 def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration") -> int:
     import matplotlib
 
@@ -550,11 +577,14 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
     for env in sorted({r["env"] for r in results}):
         fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.5), squeeze=False)
         for ax, metric in zip(axes[0], metrics, strict=True):
-            for label, (xs, mean, se) in sorted(curves(results, env, metric, x).items()):
+            series = curves(results, env, metric, x)
+            styles = _styles(sorted(series))
+            for label, (xs, mean, se) in sorted(series.items(), key=lambda item: _label_order(item[0])):
                 if np.all(np.isnan(mean)):
                     continue
-                ax.plot(xs, mean, label=label)
-                ax.fill_between(xs, mean - se, mean + se, alpha=0.2)
+                color, linestyle = styles[label]
+                ax.plot(xs, mean, label=label, color=color, linestyle=linestyle)
+                ax.fill_between(xs, mean - se, mean + se, alpha=0.15, color=color)
             ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} (mean ± s.e.)")
             ax.set_xlabel({"iteration": "policy iteration", "timesteps": "timesteps", "wall_s": "wall time (s)"}[x])
             ax.grid(alpha=0.3)

@@ -88,6 +88,8 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[s
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
     if algo == "GAETRPO" and args.slow_collector:
         kwargs["fast_rollouts"] = False
+    if algo == "GAETRPO" and args.curvature_sub_sampling > 1:
+        kwargs["curvature_sub_sampling_factor"] = args.curvature_sub_sampling
     model = ALGOS[algo]("MlpPolicy", env, **kwargs)
     model.learn(n_steps * n_envs)  # warm-up iteration (not timed)
     totals = timed(model)
@@ -133,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy")
     parser.add_argument("--slow-collector", action="store_true", help="GAETRPO with SB3's own collect_rollouts")
+    parser.add_argument(
+        "--curvature-sub-sampling", type=int, default=1, help="GAETRPO's curvature_sub_sampling_factor (1: full batch)"
+    )
     parser.add_argument("--profile", default=None, help="write a pyinstrument profile per run into this folder")
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args(argv)

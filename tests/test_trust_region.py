@@ -134,8 +134,16 @@ def model_with_batch(**kwargs):
     return model, data
 
 
-def test_critic_step_lowers_loss_and_keeps_constraint():
-    model, data = model_with_batch(vf_target_kl=0.02)
+@pytest.mark.parametrize(
+    ("curvature_sub_sampling_factor", "vf_cg_damping"),
+    # a subsampled Gauss–Newton matrix misses directions that only the other samples excite (ReLU units
+    # inactive on the subsample): it needs more damping than the full-batch one
+    [(1, 1e-3), (4, 0.1)],
+)
+def test_critic_step_lowers_loss_and_keeps_constraint(curvature_sub_sampling_factor, vf_cg_damping):
+    model, data = model_with_batch(
+        vf_target_kl=0.02, curvature_sub_sampling_factor=curvature_sub_sampling_factor, vf_cg_damping=vf_cg_damping
+    )
     obs, targets = data.observations, data.returns * 3.0 + 1.0  # make sure there is something to fit
     actor_before = [p.detach().clone() for p in model._actor_params]
     with th.no_grad():
@@ -184,9 +192,10 @@ def test_critic_step_with_zero_sigma_is_skipped():
 # ----------------------------------------------------------------- the policy step
 
 
-def test_policy_step_improves_surrogate_within_kl():
+@pytest.mark.parametrize("curvature_sub_sampling_factor", [1, 4])
+def test_policy_step_improves_surrogate_within_kl(curvature_sub_sampling_factor):
     target_kl = 0.01
-    model, data = model_with_batch(target_kl=target_kl)
+    model, data = model_with_batch(target_kl=target_kl, curvature_sub_sampling_factor=curvature_sub_sampling_factor)
     obs, actions, old_log_prob = data.observations, data.actions, data.old_log_prob
     adv = (data.advantages - data.advantages.mean()) / data.advantages.std()
     with th.no_grad():

@@ -29,6 +29,8 @@ BAD = [
     ("line_search_shrinking_factor", 0.0, r"\(0.0, 1.0\)"),
     ("line_search_max_iter", 0, r"\[1, inf\]"),
     ("n_steps", 0, r"\[1, inf\]"),
+    ("curvature_sub_sampling_factor", 0, r"\[1, inf\]"),
+    ("sub_sampling_factor", 1.5, "an integer"),
     ("advantage_estimator", "td", "gae"),
 ]
 

@@ -75,6 +75,12 @@ def per_state_kl(old: Distribution, new: Distribution) -> th.Tensor:
     return kl.sum(dim=-1) if kl.dim() > 1 else kl
 
 
+def _every_kth(observations: th.Tensor | dict[str, th.Tensor], k: int) -> th.Tensor | dict[str, th.Tensor]:
+    if isinstance(observations, dict):
+        return {key: value[::k] for key, value in observations.items()}
+    return observations[::k]
+
+
 def _unique_parameters(modules: list[nn.Module]) -> list[nn.Parameter]:
     seen: set[int] = set()
     params: list[nn.Parameter] = []
@@ -167,6 +173,10 @@ class GAETRPO(OnPolicyAlgorithm):
     :param normalize_advantage: Whether to standardise the advantages of each batch
     :param sub_sampling_factor: Take the policy step on every k-th sample of the batch (sb3-contrib TRPO's
         option; 1, the default, is the paper's full batch)
+    :param curvature_sub_sampling_factor: Compute the Fisher- and Gauss–Newton-vector products of both
+        trust-region steps on every k-th sample only, as rllab's and baselines' TRPO do (baselines: 5); the
+        gradients, the line searches and their constraint checks keep the whole batch. 1, the default, is the
+        paper's full-batch curvature
     :param advantage_estimator: ``"gae"``, or ``"no_value_function"``: the paper's baseline without a value
         function (discounted reward-to-go minus the batch-mean return at the same timestep); the value
         network is then held at zero and never trained
@@ -218,6 +228,7 @@ class GAETRPO(OnPolicyAlgorithm):
         vf_lbfgs_max_iter: int = 25,
         normalize_advantage: bool = True,
         sub_sampling_factor: int = 1,
+        curvature_sub_sampling_factor: int = 1,
         advantage_estimator: str = "gae",
         fast_rollouts: bool = True,
         use_sde: bool = False,
@@ -268,6 +279,7 @@ class GAETRPO(OnPolicyAlgorithm):
         _check_range("n_critic_updates", n_critic_updates, 1, np.inf, integer=True)
         _check_range("vf_lbfgs_max_iter", vf_lbfgs_max_iter, 1, np.inf, integer=True)
         _check_range("sub_sampling_factor", sub_sampling_factor, 1, np.inf, integer=True)
+        _check_range("curvature_sub_sampling_factor", curvature_sub_sampling_factor, 1, np.inf, integer=True)
         _check_range("cg_damping", cg_damping, 0.0, np.inf, high_open=True)
         _check_range("vf_cg_damping", vf_cg_damping, 0.0, np.inf, high_open=True)
         _check_range("line_search_shrinking_factor", line_search_shrinking_factor, 0.0, 1.0, low_open=True, high_open=True)
@@ -322,6 +334,7 @@ class GAETRPO(OnPolicyAlgorithm):
         self.batch_size = batch_size
         self.n_critic_updates = n_critic_updates
         self.sub_sampling_factor = sub_sampling_factor
+        self.curvature_sub_sampling_factor = curvature_sub_sampling_factor
         self.normalize_advantage = normalize_advantage
         self.advantage_estimator = advantage_estimator
         self.fast_rollouts = fast_rollouts
@@ -395,9 +408,17 @@ class GAETRPO(OnPolicyAlgorithm):
         distribution = self.policy.get_distribution(observations)
         objective = (advantages * th.exp(distribution.log_prob(actions) - old_log_prob)).mean()
         gradient = flat_grad(objective, params, retain_graph=True)
-        fisher_vector_product = fisher_vector_product_fn(
-            per_state_kl(old_distribution, distribution).mean(), params, self.cg_damping
-        )
+        k = self.curvature_sub_sampling_factor
+        if k == 1:
+            curvature_kl = per_state_kl(old_distribution, distribution).mean()
+        else:
+            # Fisher-vector products on every k-th state only (as rllab's and baselines' TRPO); the gradient,
+            # the line search and its KL check keep the whole batch
+            sub_observations = _every_kth(observations, k)
+            with th.no_grad():
+                old_sub = copy.copy(self.policy.get_distribution(sub_observations))
+            curvature_kl = per_state_kl(old_sub, self.policy.get_distribution(sub_observations)).mean()
+        fisher_vector_product = fisher_vector_product_fn(curvature_kl, params, self.cg_damping)
 
         return trust_region_step(
             params,
@@ -436,6 +457,8 @@ class GAETRPO(OnPolicyAlgorithm):
 
         values = self.policy.predict_values(observations).flatten()
         gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=True)
+        if self.curvature_sub_sampling_factor > 1:  # Gauss–Newton products on every k-th state only
+            values = self.policy.predict_values(_every_kth(observations, self.curvature_sub_sampling_factor)).flatten()
         gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
 
         result = trust_region_step(
@@ -527,11 +550,7 @@ class GAETRPO(OnPolicyAlgorithm):
 
         k = self.sub_sampling_factor
         if k > 1:
-            observations = (
-                {key: obs[::k] for key, obs in data.observations.items()}
-                if isinstance(data.observations, dict)
-                else data.observations[::k]
-            )
+            observations = _every_kth(data.observations, k)
             policy_result = self._policy_step(observations, actions[::k], data.old_log_prob[::k], advantages[::k])
         else:
             policy_result = self._policy_step(data.observations, actions, data.old_log_prob, advantages)

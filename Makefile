@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 TORCH ?= torch==2.13.0
 EXTRAS ?= test
 
-.PHONY: install run test test-all lint format type docs bench
+.PHONY: install run test test-all lint format type docs bench bench-report
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,3 +41,11 @@ docs:
 
 bench:
 	$(BIN)/python benchmarks/throughput.py
+
+# Every sweep's tables and plots, again, from the committed raw results (no training).
+bench-report:
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/fig3_cartpole.yml --out benchmarks/results/fig3_cartpole
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/fig45_robots.yml --out benchmarks/results/fig45_robots --metrics return_mean x_velocity_mean --x timesteps
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/robots_learnable.yml --out benchmarks/results/robots_learnable --metrics return_mean x_velocity_mean --x timesteps
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/critic_ablation.yml --out benchmarks/results/critic_ablation --metrics return_mean explained_variance --x timesteps
+	-$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/peers_mujoco --metrics eval_return_mean --x timesteps

@@ -129,8 +129,8 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
         camera_name: str | None = "track",
         **kwargs: Any,
     ) -> None:
-        EzPickle.__init__(
-            self,
+        # every argument by keyword, once for pickling (EzPickle) and once for the env itself
+        params: dict[str, Any] = dict(
             xml_file=xml_file,
             frame_skip=frame_skip,
             forward_reward_weight=forward_reward_weight,
@@ -141,19 +141,6 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
             terminate_when_fallen=terminate_when_fallen,
             reset_noise_scale=reset_noise_scale,
             camera_name=camera_name,
-            **kwargs,
         )
-        GaeLocomotionEnv.__init__(
-            self,
-            xml_file=xml_file,
-            frame_skip=frame_skip,
-            forward_reward_weight=forward_reward_weight,
-            ctrl_cost_weight=ctrl_cost_weight,
-            impact_cost_weight=impact_cost_weight,
-            alive_reward=alive_reward,
-            fall_threshold=fall_threshold,
-            terminate_when_fallen=terminate_when_fallen,
-            reset_noise_scale=reset_noise_scale,
-            camera_name=camera_name,
-            **kwargs,
-        )
+        EzPickle.__init__(self, **params, **kwargs)
+        GaeLocomotionEnv.__init__(self, **params, **kwargs)

@@ -24,8 +24,9 @@ def _check(name: str, array: np.ndarray, step: int) -> None:
 
 class NonFiniteGuard(BaseCallback):
     """
-    Checks, on every step of ``collect_rollouts``, that the new observations and the rewards are finite
-    (the values and the timeout bootstraps are checked by the buffer). Added by ``GAETRPO.learn``.
+    Checks, on every step of ``collect_rollouts``, that the new observations are finite before the policy sees
+    them (rewards, values and timeout bootstraps are checked by the buffer before any update). Added by
+    ``GAETRPO.learn``.
     """
 
     def _check_obs(self, obs: np.ndarray | dict[str, np.ndarray], step: int) -> None:
@@ -40,6 +41,7 @@ class NonFiniteGuard(BaseCallback):
             self._check_obs(self.model._last_obs, self.num_timesteps)  # type: ignore[arg-type]
 
     def _on_step(self) -> bool:
+        # rewards are checked once, by the buffer at the rollout's end (nothing uses them before); observations
+        # here, before the policy sees them
         self._check_obs(self.locals["new_obs"], self.num_timesteps)
-        _check("rewards", self.locals["rewards"], self.num_timesteps)
         return True

@@ -31,18 +31,18 @@ class Recorder(BaseCallback):
         self.events.append("end")
 
 
-def run(fast, env_id, max_episode_steps, normalize=False, seed=0):
+def run(fast, env_id, max_episode_steps, normalize=False, seed=0, n_envs=2, n_steps=100, policy_kwargs=None):
     def env_factory(env_id=env_id):
         import gymnasium as gym
 
         return gym.make(env_id, max_episode_steps=max_episode_steps)
 
-    venv = make_vec_env(env_factory, n_envs=2, seed=seed)
+    venv = make_vec_env(env_factory, n_envs=n_envs, seed=seed)
     if normalize:
         venv = VecNormalize(venv)
-    model = GAETRPO("MlpPolicy", venv, n_steps=100, seed=seed, fast_rollouts=fast)
+    model = GAETRPO("MlpPolicy", venv, n_steps=n_steps, seed=seed, fast_rollouts=fast, policy_kwargs=policy_kwargs)
     recorder = Recorder()
-    model.learn(400, callback=recorder)  # two iterations: the second rollout uses the updated policy
+    model.learn(2 * n_steps * n_envs, callback=recorder)  # two iterations: the second rollout uses the updated policy
     return model, recorder
 
 
@@ -73,10 +73,14 @@ def test_fast_collector_matches_sb3_bitwise(env_id, max_episode_steps, normalize
     # the same hooks in the same order, and the same locals at every step
     assert fast_rec.events == slow_rec.events
     assert fast_rec.events.count("start") == 2 and fast_rec.events.count("step") == 200
+    batched = env_id == "Pendulum-v1"  # Box observations and a Gaussian policy: critic and log-prob at the end
     for a, b in zip(fast_rec.seen, slow_rec.seen, strict=True):
         for name in ("new_obs", "rewards", "dones", "actions", "clipped_actions", "n_steps"):
             np.testing.assert_array_equal(a[name], b[name], err_msg=name)
-        assert th.equal(a["values"], b["values"]) and th.equal(a["log_probs"], b["log_probs"])
+        if batched:
+            assert a["values"] is None and a["log_probs"] is None
+        else:
+            assert th.equal(a["values"], b["values"]) and th.equal(a["log_probs"], b["log_probs"])
         assert [sorted(x) for x in a["infos"]] == [sorted(y) for y in b["infos"]]
     assert fast.num_timesteps == slow.num_timesteps
     assert [e["r"] for e in fast.ep_info_buffer] == [e["r"] for e in slow.ep_info_buffer]
@@ -93,3 +97,58 @@ def test_gsde_falls_back_to_sb3():
     model = GAETRPO("MlpPolicy", "Pendulum-v1", use_sde=True, n_steps=64)
     assert not fast_path_supported(model)
     model.learn(64)
+
+
+@pytest.mark.parametrize("n_envs", [1, 3, 8])
+@pytest.mark.parametrize("activation", ["tanh", "relu"])
+def test_batched_critic_and_log_prob_match_sb3_on_mujoco(n_envs, activation):
+    """Hopper (11 obs, 3 actions): the shapes where a flat matrix product does or does not sum like a 1-row one."""
+    activation_fn = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[activation]
+    kwargs = {"net_arch": {"pi": [50, 50], "vf": [50, 50]}, "activation_fn": activation_fn}
+    n_steps = 64
+    fast, _ = run(True, "Hopper-v5", 40, n_envs=n_envs, n_steps=n_steps, policy_kwargs=kwargs)
+    slow, _ = run(False, "Hopper-v5", 40, n_envs=n_envs, n_steps=n_steps, policy_kwargs=kwargs)
+    for name in BUFFER_FIELDS:
+        np.testing.assert_array_equal(getattr(fast.rollout_buffer, name), getattr(slow.rollout_buffer, name), err_msg=name)
+    lean = fast._lean_policy
+    assert lean.batched_ok and lean.batched_values.replans == 0  # the plan of the first rollout held on the second
+
+
+def test_early_stop_fills_the_rows_collected():
+    class StopAt(BaseCallback):
+        def _on_step(self):
+            return self.n_calls < 30
+
+    buffers = []
+    for fast in (True, False):
+        model = GAETRPO("MlpPolicy", "Pendulum-v1", n_steps=64, seed=3, fast_rollouts=fast)
+        model.learn(64, callback=StopAt())
+        buffers.append(model.rollout_buffer)
+    assert buffers[0].pos == buffers[1].pos == 29
+    for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs"):
+        np.testing.assert_array_equal(getattr(buffers[0], name)[:29], getattr(buffers[1], name)[:29], err_msg=name)
+
+
+def test_exact_batch_falls_back_to_the_loop_where_a_batched_product_differs():
+    """A batched candidate off by one ulp is never used; the result keeps the per-step bits."""
+    from sb3_gae.common.fast_rollout import _ExactBatch, _Linear
+
+    layer = th.nn.Linear(5, 4)
+
+    class OffByAnUlp(_Linear):
+        def batched(self, x, n_steps, n_envs):
+            return [th.nextafter(y, th.full_like(y, np.inf)) for y in super().batched(x, n_steps, n_envs)]
+
+    good, bad = _Linear(layer), OffByAnUlp(layer)
+    x = th.randn(6 * 2, 5)
+    with th.no_grad():
+        per_step = th.cat([th.relu(good(x[2 * t : 2 * t + 2].clone())) for t in range(6)])
+        exact_batch = _ExactBatch([bad, th.relu])
+        assert th.equal(exact_batch(x, 6, 2), per_step)
+        assert exact_batch._plans[(6, 2)][0] == -1  # the loop for the linear layer, batching for the ReLU
+        assert th.equal(exact_batch(x, 6, 2), per_step) and exact_batch.replans == 0
+        # a plan that stops matching (here: a later rollout where the candidate drifts) is chosen again
+        exact_batch = _ExactBatch([good, th.relu])
+        exact_batch(x, 6, 2)
+        exact_batch.ops[0] = bad
+        assert th.equal(exact_batch(x, 6, 2), per_step) and exact_batch.replans == 1

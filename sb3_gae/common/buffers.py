@@ -167,11 +167,15 @@ class _LambdaReturnMixin:
 
     def add(self, obs: Any, action: np.ndarray, reward: np.ndarray, episode_start: np.ndarray, *args: Any) -> None:
         """SB3's ``add`` (value and log-probability follow), plus the index of each sample within its episode."""
+        self.record_episode_steps(episode_start)
+        super().add(obs, action, reward, episode_start, *args)  # type: ignore[misc]
+
+    def record_episode_steps(self, episode_start: np.ndarray) -> None:
+        """Store, for the row ``pos`` about to be written, the index of each env's sample within its episode."""
         starts = np.asarray(episode_start, dtype=bool).reshape(self.n_envs)
         self._episode_step[starts] = 0
         self.timesteps[self.pos] = self._episode_step
         self._episode_step += 1
-        super().add(obs, action, reward, episode_start, *args)  # type: ignore[misc]
 
     def _observation_arrays(self) -> dict[str, np.ndarray]:
         raise NotImplementedError

@@ -2,25 +2,36 @@
 A leaner ``collect_rollouts`` with SB3's semantics and SB3's numbers.
 
 SB3's collector spends more time in Python around the policy than in the policy's arithmetic: every step
-builds a validated ``torch.distributions.Normal``, goes through a dozen ``nn.Module.__call__`` layers and
-recomputes ``ones_like(mean) * exp(log_std)``. This collector runs the *same* tensor operations, in the same
-order and on the same shapes, without that scaffolding:
+builds a validated ``torch.distributions.Normal``, goes through a dozen ``nn.Module.__call__`` layers,
+recomputes ``ones_like(mean) * exp(log_std)`` and evaluates the critic and the log-probability, which
+nothing needs before the rollout ends. This collector runs the *same* tensor operations on the same
+shapes, without that scaffolding:
 
 - the MLP layers are called as ``F.linear`` / activation functions on the modules' own parameters;
 - the Gaussian's standard deviation (constant during a rollout) is computed once per rollout;
-- the sample and the log-probability follow ``torch.distributions.Normal.rsample`` / ``log_prob`` op for op.
+- the sample follows ``torch.distributions.Normal.rsample`` op for op (the noise from torch's generator,
+  the sum ``mean + eps * std`` in float32, which numpy rounds exactly as torch does);
+- for a Box observation and a Gaussian policy (the common case), the critic and the log-probabilities are
+  evaluated once, on the whole rollout, after the last step. Each operation of that batched evaluation is
+  used only where it gives *the same bits* as the per-step evaluation: on the first rollout every row is
+  compared with a per-step evaluation, operation by operation (so a BLAS kernel that sums in another
+  order for a larger matrix is caught and replaced by the per-step loop); later rollouts re-check the
+  first, middle and last step. On this machine a flat matrix product matches the per-step one for 8 envs,
+  a batched ``baddbmm`` matches it for 1 env, and the single-output value head needs the loop at 1 env.
 
 So actions, values, log-probabilities, timeout bootstraps and therefore the whole rollout buffer are
-bitwise identical to SB3's own ``collect_rollouts`` for the same seed (a test checks it). Callbacks get the
-same hooks with the same ``locals`` names. Anything the lean path does not know (gSDE, squashed outputs,
-custom modules inside the MLP, non-flatten feature extractors) falls back to the generic SB3 calls for that
-part, or to SB3's collector altogether.
+bitwise identical to SB3's own ``collect_rollouts`` for the same seed (tests check it). Callbacks get the
+same hooks, in the same order, with the same ``locals`` names; on the batched path ``locals["values"]`` and
+``locals["log_probs"]`` are ``None`` during the steps (they are in the buffer at ``on_rollout_end``), every
+other local is SB3's. Anything the lean path does not know (gSDE, squashed outputs, custom modules inside
+the MLP, non-flatten feature extractors, a custom buffer ``add``) falls back to the generic SB3 calls for
+that part, or to SB3's collector altogether.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -38,27 +49,45 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 from torch.nn import functional as F
 
+from sb3_gae.common.buffers import LambdaReturnRolloutBuffer
+
 __all__ = ["collect_rollouts_fast", "fast_path_supported"]
 
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))  # the constant torch's Normal.log_prob subtracts
 
-
-def _linear(layer: nn.Linear) -> Callable[[th.Tensor], th.Tensor]:
-    weight, bias = layer.weight, layer.bias  # the Parameters themselves: in-place updates are seen
-
-    def forward(x: th.Tensor) -> th.Tensor:
-        return F.linear(x, weight, bias)
-
-    return forward
+Op = Callable[[th.Tensor], th.Tensor]
 
 
-def _compile_sequential(module: nn.Module) -> Callable[[th.Tensor], th.Tensor]:
-    """The forward of an ``nn.Sequential`` of Linear / ReLU / Tanh / Identity as plain functional calls."""
+class _Linear:
+    """``F.linear`` on a layer's own parameters (read live: in-place updates are seen)."""
+
+    def __init__(self, layer: nn.Linear):
+        self.weight, self.bias = layer.weight, layer.bias
+
+    def __call__(self, x: th.Tensor) -> th.Tensor:
+        return F.linear(x, self.weight, self.bias)
+
+    def batched(self, x: th.Tensor, n_steps: int, n_envs: int) -> list[th.Tensor]:
+        """Candidates for the rows of ``n_steps`` per-step calls on ``n_envs`` rows each, in one call."""
+        candidates = [F.linear(x, self.weight, self.bias)]
+        if self.bias is not None:
+            out_features, in_features = self.weight.shape
+            per_step = th.baddbmm(
+                self.bias.expand(n_steps, n_envs, out_features),
+                x.view(n_steps, n_envs, in_features),
+                self.weight.t().expand(n_steps, in_features, out_features),
+            )
+            candidates.append(per_step.view(n_steps * n_envs, out_features))
+        return candidates
+
+
+def _layer_ops(module: nn.Module) -> list[Op] | None:
+    """The forward of an ``nn.Sequential`` of Linear / ReLU / Tanh / Identity as plain calls (None: unknown)."""
     layers = list(module) if isinstance(module, nn.Sequential) else [module]
-    ops: list[Callable[[th.Tensor], th.Tensor]] = []
+    ops: list[Op] = []
     for layer in layers:
         if type(layer) is nn.Linear:
-            ops.append(_linear(layer))
+            ops.append(_Linear(layer))
         elif type(layer) is nn.ReLU and not layer.inplace:
             ops.append(F.relu)
         elif type(layer) is nn.Tanh:
@@ -66,14 +95,90 @@ def _compile_sequential(module: nn.Module) -> Callable[[th.Tensor], th.Tensor]:
         elif type(layer) is nn.Identity:
             continue
         else:
-            return module  # unknown layer: call the module itself (same numbers, more overhead)
+            return None
+    return ops
 
+
+def _chain(ops: Sequence[Op]) -> Op:
     def forward(x: th.Tensor) -> th.Tensor:
         for op in ops:
             x = op(x)
         return x
 
     return forward
+
+
+def _compile_sequential(module: nn.Module) -> Op:
+    ops = _layer_ops(module)
+    return module if ops is None else _chain(ops)
+
+
+class _ExactBatch:
+    """
+    Evaluates a chain of per-step operations on a whole rollout (``n_steps * n_envs`` rows) at once, with
+    the bits of ``n_steps`` separate per-step evaluations on fresh ``n_envs``-row tensors.
+
+    For each operation the first batched candidate that matches the per-step loop on every row of the first
+    rollout is kept (elementwise functions batch exactly; a matrix product may not); where none does, the
+    per-step loop itself is used. Later rollouts re-check three steps end to end and choose again on a
+    mismatch.
+    """
+
+    def __init__(self, ops: Sequence[Op]):
+        self.ops = list(ops)
+        self._plans: dict[tuple[int, int], list[int]] = {}  # (n_steps, n_envs) -> candidate index per op (-1: loop)
+        self.replans = 0
+
+    @staticmethod
+    def _loop(op: Op, x: th.Tensor, n_steps: int, n_envs: int) -> th.Tensor:
+        return th.cat([op(x[t * n_envs : (t + 1) * n_envs].clone()) for t in range(n_steps)])
+
+    def _reference(self, x: th.Tensor, n_envs: int, steps: Sequence[int]) -> th.Tensor:
+        return th.cat([_chain(self.ops)(x[t * n_envs : (t + 1) * n_envs].clone()) for t in steps])
+
+    def _choose(self, x: th.Tensor, n_steps: int, n_envs: int) -> tuple[th.Tensor, list[int]]:
+        plan = []
+        for op in self.ops:
+            exact = self._loop(op, x, n_steps, n_envs)
+            candidates = op.batched(x, n_steps, n_envs) if isinstance(op, _Linear) else [op(x)]
+            choice = next((i for i, y in enumerate(candidates) if th.equal(y, exact)), -1)
+            plan.append(choice)
+            x = exact
+        return x, plan
+
+    def __call__(self, x: th.Tensor, n_steps: int, n_envs: int) -> th.Tensor:
+        key = (n_steps, n_envs)
+        plan = self._plans.get(key)
+        if plan is not None:
+            out = x
+            for op, choice in zip(self.ops, plan, strict=True):
+                if choice < 0:
+                    out = self._loop(op, out, n_steps, n_envs)
+                elif isinstance(op, _Linear):
+                    out = op.batched(out, n_steps, n_envs)[choice]
+                else:
+                    out = op(out)
+            steps = sorted({0, n_steps // 2, n_steps - 1})
+            rows = th.cat([out[t * n_envs : (t + 1) * n_envs] for t in steps])
+            if th.equal(rows, self._reference(x, n_envs, steps)):
+                return out
+            self.replans += 1
+        out, self._plans[key] = self._choose(x, n_steps, n_envs)
+        return out
+
+
+class _GaussianLogProb:
+    """``Normal.log_prob`` summed over action dimensions (SB3's ``sum_independent_dims``), op for op."""
+
+    def __init__(self) -> None:
+        self.two_var = self.log_scale = th.ones(1)  # set from the rollout's standard deviation by set_std
+
+    def set_std(self, std: th.Tensor) -> None:
+        self.two_var, self.log_scale = 2 * std[:1] ** 2, std[:1].log()
+
+    def __call__(self, actions_and_means: th.Tensor) -> th.Tensor:
+        actions, means = actions_and_means[:, 0], actions_and_means[:, 1]
+        return (-((actions - means) ** 2) / self.two_var - self.log_scale - _LOG_SQRT_2PI).sum(dim=1)
 
 
 def fast_path_supported(model: OnPolicyAlgorithm) -> bool:
@@ -102,6 +207,21 @@ class _LeanPolicy:
         self._action_shape: tuple[int, ...] = tuple(policy.action_space.shape or ())
         self._std: th.Tensor | None = None
         self._log_std_for: th.Tensor | None = None
+        critic_ops = _layer_ops(policy.mlp_extractor.value_net)
+        head_ops = _layer_ops(policy.value_net)
+        # the batched path: a flat Box observation (float dtype, as the buffer stores float32), a Gaussian
+        # policy and a critic made of known layers
+        self.batched_ok = (
+            self.plain_box
+            and self.gaussian
+            and np.issubdtype(space.dtype, np.floating)  # type: ignore[arg-type]
+            and critic_ops is not None
+            and head_ops is not None
+            and policy.device.type == "cpu"
+        )
+        self.batched_values = _ExactBatch([*(critic_ops or []), *(head_ops or [])])
+        self._log_prob = _GaussianLogProb()
+        self.batched_log_prob = _ExactBatch([self._log_prob])
 
     def features(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         if self.plain_box:
@@ -122,6 +242,15 @@ class _LeanPolicy:
     def start_rollout(self, n_envs: int) -> None:
         self._std = None
 
+    def std(self, mean: th.Tensor) -> th.Tensor:
+        if self._std is None or self._std.shape != mean.shape:
+            # DiagGaussianDistribution.proba_distribution: ones_like(mean) * exp(log_std), fixed during a rollout
+            self._std = th.ones_like(mean) * self.policy.log_std.exp()
+            self._var = self._std**2
+            self._log_scale = self._std.log()
+            self._log_prob.set_std(self._std)
+        return self._std
+
     def __call__(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
         pi_features, vf_features = self.features(obs)
         latent_pi = self.actor(pi_features)
@@ -131,16 +260,41 @@ class _LeanPolicy:
             distribution = self.policy._get_action_dist_from_latent(latent_pi)
             actions = distribution.get_actions(deterministic=False)
             return actions.reshape((-1, *self._action_shape)), values, distribution.log_prob(actions)
-        if self._std is None or self._std.shape != mean.shape:
-            # DiagGaussianDistribution.proba_distribution: ones_like(mean) * exp(log_std), fixed during a rollout
-            self._std = th.ones_like(mean) * self.policy.log_std.exp()
-            self._var = self._std**2
-            self._log_scale = self._std.log()
+        std = self.std(mean)
         # torch.distributions.Normal.rsample and .log_prob, op for op, then SB3's sum over action dimensions
         eps = th.empty(mean.shape, dtype=mean.dtype, device=mean.device).normal_()
-        actions = mean + eps * self._std
+        actions = mean + eps * std
         log_prob = (-((actions - mean) ** 2) / (2 * self._var) - self._log_scale - _LOG_SQRT_2PI).sum(dim=1)
         return actions.reshape((-1, *self._action_shape)), values, log_prob
+
+    def actions_and_means(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The batched path's per-step part: the actor, the noise and the sample (float32 numpy arrays)."""
+        x = th.as_tensor(obs).float().flatten(1)
+        mean = self.action_head(self.actor(x))
+        std = self.std(mean)
+        eps = th.empty(mean.shape, dtype=mean.dtype, device=mean.device).normal_()
+        mean_np = mean.numpy()
+        # Normal.rsample's loc + eps * scale: IEEE float32 products and sums, the same bits in numpy
+        actions = mean_np + eps.numpy() * std.numpy()
+        return actions.reshape((-1, *self._action_shape)), mean_np
+
+
+def _supports_batched_buffer(rollout_buffer: RolloutBuffer) -> bool:
+    return type(rollout_buffer) in (RolloutBuffer, LambdaReturnRolloutBuffer)
+
+
+def _finish_batched(lean: _LeanPolicy, buffer: RolloutBuffer, means: np.ndarray, n_steps: int, n_envs: int) -> None:
+    """Fill ``values`` and ``log_probs`` of the first ``n_steps`` rows of the buffer, in one evaluation each."""
+    if n_steps == 0:
+        return
+    with th.no_grad():
+        # preprocess_obs: .float() (the buffer keeps the observation space dtype)
+        observations = th.from_numpy(buffer.observations[:n_steps].reshape(n_steps * n_envs, -1)).float()
+        values = lean.batched_values(observations, n_steps, n_envs)
+        pairs = np.stack([buffer.actions[:n_steps], means[:n_steps]], axis=2).reshape(n_steps * n_envs, 2, -1)
+        log_probs = lean.batched_log_prob(th.from_numpy(pairs), n_steps, n_envs)
+    buffer.values[:n_steps] = values.numpy().reshape(n_steps, n_envs)
+    buffer.log_probs[:n_steps] = log_probs.numpy().reshape(n_steps, n_envs)
 
 
 def collect_rollouts_fast(
@@ -169,6 +323,8 @@ def collect_rollouts_fast(
         lean = _LeanPolicy(policy)
     model._lean_policy = lean  # type: ignore[attr-defined]
     lean.start_rollout(env.num_envs)
+    if lean.batched_ok and _supports_batched_buffer(rollout_buffer) and not isinstance(model._last_obs, dict):
+        return _collect_batched(model, lean, env, callback, rollout_buffer, n_rollout_steps)
 
     n_steps = 0
     rollout_buffer.reset()
@@ -202,12 +358,7 @@ def collect_rollouts_fast(
         if discrete:
             actions = actions.reshape(-1, 1)
 
-        for idx, done in enumerate(dones):
-            if done and infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
-                terminal_obs = policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
-                with th.no_grad():
-                    terminal_value = lean.values(terminal_obs)[0]  # type: ignore[arg-type]
-                rewards[idx] += gamma * terminal_value
+        _bootstrap_timeouts(lean, policy, rewards, dones, infos, gamma)
 
         rollout_buffer.add(
             model._last_obs,  # type: ignore[arg-type]
@@ -222,6 +373,90 @@ def collect_rollouts_fast(
 
     with th.no_grad():
         values = lean.values(obs_as_tensor(new_obs, device))  # type: ignore[arg-type]
+
+    rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
+    callback.update_locals(locals())
+    callback.on_rollout_end()
+    return True
+
+
+def _bootstrap_timeouts(
+    lean: _LeanPolicy, policy: BasePolicy, rewards: np.ndarray, dones: np.ndarray, infos: list[dict], gamma: float
+) -> None:
+    """SB3's timeout bootstrap: add γ V(terminal observation) to the reward of a truncated episode."""
+    for idx, done in enumerate(dones):
+        if done and infos[idx].get("terminal_observation") is not None and infos[idx].get("TimeLimit.truncated", False):
+            terminal_obs = policy.obs_to_tensor(infos[idx]["terminal_observation"])[0]
+            with th.no_grad():
+                terminal_value = lean.values(terminal_obs)[0]  # type: ignore[arg-type]
+            rewards[idx] += gamma * terminal_value
+
+
+def _collect_batched(
+    model: OnPolicyAlgorithm,
+    lean: _LeanPolicy,
+    env: VecEnv,
+    callback: BaseCallback,
+    rollout_buffer: RolloutBuffer,
+    n_rollout_steps: int,
+) -> bool:
+    """
+    The loop of :func:`collect_rollouts_fast` for a Box observation and a Gaussian policy: per step only the
+    actor and the sample; the critic and the log-probabilities once, on the whole rollout, at the end
+    (with the per-step bits, see :class:`_ExactBatch`). The buffer's ``add`` is inlined.
+    """
+    policy = model.policy
+    n_steps = 0
+    rollout_buffer.reset()
+    callback.on_rollout_start()
+    n_envs = env.num_envs
+    low = model.action_space.low  # type: ignore[attr-defined]
+    high = model.action_space.high  # type: ignore[attr-defined]
+    gamma = model.gamma
+    buffer = rollout_buffer
+    action_dim = buffer.action_dim
+    means = np.empty((buffer.buffer_size, n_envs, action_dim), dtype=np.float32)
+    record_episode_steps = getattr(buffer, "record_episode_steps", None)
+    new_obs: Any = None
+    dones: np.ndarray = np.zeros(n_envs, dtype=bool)
+    values = log_probs = None  # the names SB3's callbacks may look up; filled in the buffer at the end
+
+    while n_steps < n_rollout_steps:
+        obs = model._last_obs
+        with th.no_grad():
+            actions, mean = lean.actions_and_means(obs)  # type: ignore[arg-type]
+        clipped_actions = np.clip(actions, low, high)
+
+        new_obs, rewards, dones, infos = env.step(clipped_actions)
+        model.num_timesteps += n_envs
+
+        callback.update_locals(locals())
+        if not callback.on_step():
+            _finish_batched(lean, buffer, means, buffer.pos, n_envs)
+            return False
+
+        model._update_info_buffer(infos, dones)
+        n_steps += 1
+
+        _bootstrap_timeouts(lean, policy, rewards, dones, infos, gamma)
+
+        # RolloutBuffer.add without the value and log-probability (they come at the end)
+        pos = buffer.pos
+        if record_episode_steps is not None:
+            record_episode_steps(model._last_episode_starts)
+        buffer.observations[pos] = obs
+        buffer.actions[pos] = actions.reshape((n_envs, action_dim))
+        buffer.rewards[pos] = rewards
+        buffer.episode_starts[pos] = model._last_episode_starts
+        means[pos] = mean
+        buffer.pos = pos + 1
+        buffer.full = buffer.pos == buffer.buffer_size
+        model._last_obs = new_obs
+        model._last_episode_starts = dones
+
+    _finish_batched(lean, buffer, means, buffer.pos, n_envs)
+    with th.no_grad():
+        values = lean.values(obs_as_tensor(new_obs, model.device))  # type: ignore[arg-type]
 
     rollout_buffer.compute_returns_and_advantage(last_values=values, dones=dones)
     callback.update_locals(locals())

@@ -1,5 +1,6 @@
 """The fast collector reproduces SB3's collect_rollouts bit for bit, hooks and locals included."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -46,7 +47,17 @@ def run(fast, env_id, max_episode_steps, normalize=False, seed=0, n_envs=2, n_st
     return model, recorder
 
 
-BUFFER_FIELDS = ("observations", "actions", "rewards", "episode_starts", "values", "log_probs", "advantages", "returns")
+BUFFER_FIELDS = (
+    "observations",
+    "actions",
+    "rewards",
+    "episode_starts",
+    "values",
+    "log_probs",
+    "advantages",
+    "returns",
+    "timesteps",  # LambdaReturnRolloutBuffer's index of each sample within its episode
+)
 
 
 @pytest.mark.parametrize(
@@ -125,8 +136,9 @@ def test_early_stop_fills_the_rows_collected():
         model.learn(64, callback=StopAt())
         buffers.append(model.rollout_buffer)
     assert buffers[0].pos == buffers[1].pos == 29
-    for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs"):
+    for name in ("observations", "actions", "rewards", "episode_starts", "values", "log_probs", "timesteps"):
         np.testing.assert_array_equal(getattr(buffers[0], name)[:29], getattr(buffers[1], name)[:29], err_msg=name)
+    np.testing.assert_array_equal(buffers[0]._episode_step, buffers[1]._episode_step)
 
 
 def test_exact_batch_falls_back_to_the_loop_where_a_batched_product_differs():
@@ -152,3 +164,32 @@ def test_exact_batch_falls_back_to_the_loop_where_a_batched_product_differs():
         exact_batch(x, 6, 2)
         exact_batch.ops[0] = bad
         assert th.equal(exact_batch(x, 6, 2), per_step) and exact_batch.replans == 1
+
+
+class _MatrixSpacesEnv(gym.Env):
+    """A Box observation of shape (3, 4) and a Box action of shape (2, 2) (SB3 flattens and reshapes them)."""
+
+    observation_space = gym.spaces.Box(-1.0, 1.0, (3, 4), dtype=np.float64)
+    action_space = gym.spaces.Box(-0.5, 0.5, (2, 2), dtype=np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.t = 0
+        return self.np_random.uniform(-1, 1, (3, 4)), {}
+
+    def step(self, action):
+        assert action.shape == (2, 2) and np.all(np.abs(action) <= 0.5)
+        self.t += 1
+        return self.np_random.uniform(-1, 1, (3, 4)), float(action.sum()), False, self.t >= 7, {}
+
+
+def test_batched_path_with_matrix_shaped_spaces():
+    def trained(fast):  # built and trained one after the other: the seed sets torch's global generator
+        venv = make_vec_env(_MatrixSpacesEnv, n_envs=2, seed=5)
+        return GAETRPO("MlpPolicy", venv, n_steps=32, seed=5, fast_rollouts=fast).learn(128)
+
+    models = [trained(True), trained(False)]
+    assert models[0]._lean_policy.batched_ok
+    buffers = [model.rollout_buffer for model in models]
+    for name in BUFFER_FIELDS:
+        np.testing.assert_array_equal(getattr(buffers[0], name), getattr(buffers[1], name), err_msg=name)

@@ -177,6 +177,14 @@ class _LambdaReturnMixin:
         self.timesteps[self.pos] = self._episode_step
         self._episode_step += 1
 
+    def record_episode_steps_batch(self, n_steps: int) -> None:
+        """:meth:`record_episode_steps` for rows ``0 .. n_steps - 1`` at once, from the stored ``episode_starts``."""
+        steps = np.arange(n_steps)[:, None]
+        last_start = np.maximum.accumulate(np.where(self.episode_starts[:n_steps] > 0, steps, -1), axis=0)
+        self.timesteps[:n_steps] = np.where(last_start >= 0, steps - last_start, self._episode_step + steps)
+        if n_steps:
+            self._episode_step = self.timesteps[n_steps - 1] + 1
+
     def _observation_arrays(self) -> dict[str, np.ndarray]:
         raise NotImplementedError
 

@@ -61,8 +61,15 @@ Op = Callable[[th.Tensor], th.Tensor]
 class _Linear:
     """``F.linear`` on a layer's own parameters (read live: in-place updates are seen)."""
 
-    def __init__(self, layer: nn.Linear):
-        self.weight, self.bias = layer.weight, layer.bias
+    def __init__(self, layer: nn.Linear | None = None, weight: th.Tensor | None = None, bias: th.Tensor | None = None):
+        if layer is not None:
+            weight, bias = layer.weight, layer.bias
+        assert weight is not None
+        self.weight, self.bias = weight, bias
+
+    def detached(self) -> _Linear:
+        """The same layer through ``detach()`` views of its parameters (no graph; in-place updates seen)."""
+        return _Linear(weight=self.weight.detach(), bias=None if self.bias is None else self.bias.detach())
 
     def __call__(self, x: th.Tensor) -> th.Tensor:
         return F.linear(x, self.weight, self.bias)
@@ -209,6 +216,8 @@ class _LeanPolicy:
         self._log_std_for: th.Tensor | None = None
         critic_ops = _layer_ops(policy.mlp_extractor.value_net)
         head_ops = _layer_ops(policy.value_net)
+        actor_ops = _layer_ops(policy.mlp_extractor.policy_net)
+        action_ops = _layer_ops(policy.action_net)
         # the batched path: a flat Box observation (float dtype, as the buffer stores float32), a Gaussian
         # policy and a critic made of known layers
         self.batched_ok = (
@@ -217,6 +226,10 @@ class _LeanPolicy:
             and np.issubdtype(space.dtype, np.floating)  # type: ignore[arg-type]
             and critic_ops is not None
             and head_ops is not None
+            and actor_ops is not None
+            and action_ops is not None
+            and len(action_ops) == 1
+            and isinstance(action_ops[0], _Linear)
             and policy.device.type == "cpu"
         )
         self.batched_values = _ExactBatch([*(critic_ops or []), *(head_ops or [])])
@@ -267,16 +280,54 @@ class _LeanPolicy:
         log_prob = (-((actions - mean) ** 2) / (2 * self._var) - self._log_scale - _LOG_SQRT_2PI).sum(dim=1)
         return actions.reshape((-1, *self._action_shape)), values, log_prob
 
-    def actions_and_means(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The batched path's per-step part: the actor, the noise and the sample (float32 numpy arrays)."""
-        x = th.as_tensor(obs).float().flatten(1)
-        mean = self.action_head(self.actor(x))
-        std = self.std(mean)
-        eps = th.empty(mean.shape, dtype=mean.dtype, device=mean.device).normal_()
-        mean_np = mean.numpy()
-        # Normal.rsample's loc + eps * scale: IEEE float32 products and sums, the same bits in numpy
-        actions = mean_np + eps.numpy() * std.numpy()
-        return actions.reshape((-1, *self._action_shape)), mean_np
+    def rollout_actor(self, n_steps: int, n_envs: int) -> _RolloutActor:
+        return _RolloutActor(self, n_steps, n_envs)
+
+
+class _RolloutActor:
+    """
+    The batched path's per-step work for one rollout: the actor and the sample, with SB3's bits.
+
+    The parameters are used through ``detach()`` views (same storage, so in-place updates are still seen, and
+    no autograd graph is built, which spares a ``no_grad`` block per step); the observation is cast to
+    float32 into one staging tensor (``.float()``'s rounding); the action head writes the mean, and the
+    generator the noise, straight into per-rollout arrays; ``mean + eps * std`` is evaluated in numpy
+    (IEEE float32, the same bits as torch) straight into the buffer's action row.
+    """
+
+    def __init__(self, lean: _LeanPolicy, n_steps: int, n_envs: int):
+        policy = lean.policy
+        actor_ops = _layer_ops(policy.mlp_extractor.policy_net)
+        (head,) = _layer_ops(policy.action_net)  # type: ignore[misc]
+        assert actor_ops is not None and isinstance(head, _Linear)
+        self.actor = _chain([op.detached() if isinstance(op, _Linear) else op for op in actor_ops])
+        self.head_weight_t = head.weight.detach().t()
+        self.head_bias = None if head.bias is None else head.bias.detach()
+        obs_dim = int(np.prod(policy.observation_space.shape or ()))
+        self.stage = th.empty((n_envs, obs_dim), dtype=th.float32)
+        self.stage_np = self.stage.numpy()
+        action_dim = int(np.prod(policy.action_space.shape or ()))
+        self.means = np.empty((n_steps, n_envs, action_dim), dtype=np.float32)
+        self.eps = np.empty((n_steps, n_envs, action_dim), dtype=np.float32)
+        self.mean_rows = list(th.from_numpy(self.means).unbind(0))
+        self.eps_rows = list(th.from_numpy(self.eps).unbind(0))
+        with th.no_grad():
+            mean_shape = th.empty((n_envs, action_dim))
+            self.std = lean.std(mean_shape).numpy()  # ones_like(mean) * exp(log_std)
+        self.n_envs = n_envs
+
+    def __call__(self, obs: np.ndarray, pos: int, out: np.ndarray) -> None:
+        """Sample the actions for ``obs`` into ``out`` (the buffer's action row) and keep the mean of row ``pos``."""
+        np.copyto(self.stage_np, obs.reshape(self.n_envs, -1), casting="same_kind")
+        latent = self.actor(self.stage)
+        # F.linear on a 2-D input is addmm(bias, x, weight.t())
+        if self.head_bias is None:
+            th.mm(latent, self.head_weight_t, out=self.mean_rows[pos])
+        else:
+            th.addmm(self.head_bias, latent, self.head_weight_t, out=self.mean_rows[pos])
+        self.eps_rows[pos].normal_()
+        np.multiply(self.eps[pos], self.std, out=out)
+        np.add(self.means[pos], out, out=out)
 
 
 def _supports_batched_buffer(rollout_buffer: RolloutBuffer) -> bool:
@@ -295,6 +346,8 @@ def _finish_batched(lean: _LeanPolicy, buffer: RolloutBuffer, means: np.ndarray,
         log_probs = lean.batched_log_prob(th.from_numpy(pairs), n_steps, n_envs)
     buffer.values[:n_steps] = values.numpy().reshape(n_steps, n_envs)
     buffer.log_probs[:n_steps] = log_probs.numpy().reshape(n_steps, n_envs)
+    if isinstance(buffer, LambdaReturnRolloutBuffer):
+        buffer.record_episode_steps_batch(n_steps)
 
 
 def collect_rollouts_fast(
@@ -402,59 +455,61 @@ def _collect_batched(
 ) -> bool:
     """
     The loop of :func:`collect_rollouts_fast` for a Box observation and a Gaussian policy: per step only the
-    actor and the sample; the critic and the log-probabilities once, on the whole rollout, at the end
-    (with the per-step bits, see :class:`_ExactBatch`). The buffer's ``add`` is inlined.
+    actor and the sample (:class:`_RolloutActor`); the critic, the log-probabilities and the episode
+    timesteps once, on the whole rollout, at the end (with the per-step bits, see :class:`_ExactBatch`).
+    The buffer's ``add`` is inlined.
     """
     policy = model.policy
     n_steps = 0
-    rollout_buffer.reset()
+    buffer = rollout_buffer
+    buffer.reset()
     callback.on_rollout_start()
     n_envs = env.num_envs
     low = model.action_space.low  # type: ignore[attr-defined]
     high = model.action_space.high  # type: ignore[attr-defined]
+    action_shape = (-1, *model.action_space.shape)  # type: ignore[misc]
     gamma = model.gamma
-    buffer = rollout_buffer
-    action_dim = buffer.action_dim
-    means = np.empty((buffer.buffer_size, n_envs, action_dim), dtype=np.float32)
-    record_episode_steps = getattr(buffer, "record_episode_steps", None)
+    actor = lean.rollout_actor(buffer.buffer_size, n_envs)
+    buffer_observations, buffer_actions = buffer.observations, buffer.actions
+    buffer_rewards, buffer_starts = buffer.rewards, buffer.episode_starts
+    update_info_buffer = model._update_info_buffer
     new_obs: Any = None
     dones: np.ndarray = np.zeros(n_envs, dtype=bool)
-    values = log_probs = None  # the names SB3's callbacks may look up; filled in the buffer at the end
+    # SB3's names for the per-step policy outputs: None here (they are in the buffer at on_rollout_end)
+    obs_tensor = values = log_probs = None
+    pos = 0
 
     while n_steps < n_rollout_steps:
         obs = model._last_obs
-        with th.no_grad():
-            actions, mean = lean.actions_and_means(obs)  # type: ignore[arg-type]
-        clipped_actions = np.clip(actions, low, high)
+        pos = buffer.pos
+        actor(obs, pos, buffer_actions[pos])  # type: ignore[arg-type]
+        actions = buffer_actions[pos].reshape(action_shape)
+        clipped_actions = np.minimum(np.maximum(actions, low), high)  # np.clip, without its wrapper
 
         new_obs, rewards, dones, infos = env.step(clipped_actions)
         model.num_timesteps += n_envs
 
         callback.update_locals(locals())
         if not callback.on_step():
-            _finish_batched(lean, buffer, means, buffer.pos, n_envs)
+            _finish_batched(lean, buffer, actor.means, pos, n_envs)
             return False
 
-        model._update_info_buffer(infos, dones)
+        update_info_buffer(infos, dones)
         n_steps += 1
 
-        _bootstrap_timeouts(lean, policy, rewards, dones, infos, gamma)
+        if dones.any():
+            _bootstrap_timeouts(lean, policy, rewards, dones, infos, gamma)
 
-        # RolloutBuffer.add without the value and log-probability (they come at the end)
-        pos = buffer.pos
-        if record_episode_steps is not None:
-            record_episode_steps(model._last_episode_starts)
-        buffer.observations[pos] = obs
-        buffer.actions[pos] = actions.reshape((n_envs, action_dim))
-        buffer.rewards[pos] = rewards
-        buffer.episode_starts[pos] = model._last_episode_starts
-        means[pos] = mean
+        # RolloutBuffer.add without the value and the log-probability (they come at the end)
+        buffer_observations[pos] = obs
+        buffer_rewards[pos] = rewards
+        buffer_starts[pos] = model._last_episode_starts
         buffer.pos = pos + 1
-        buffer.full = buffer.pos == buffer.buffer_size
         model._last_obs = new_obs
         model._last_episode_starts = dones
 
-    _finish_batched(lean, buffer, means, buffer.pos, n_envs)
+    buffer.full = buffer.pos == buffer.buffer_size
+    _finish_batched(lean, buffer, actor.means, buffer.pos, n_envs)
     with th.no_grad():
         values = lean.values(obs_as_tensor(new_obs, model.device))  # type: ignore[arg-type]
 

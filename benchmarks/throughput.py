@@ -39,7 +39,7 @@ def peak_rss_mb() -> float:
 
 
 def timed(model: Any) -> dict[str, float]:
-    """Wrap the model's collect_rollouts and train with wall-clock timers."""
+    """Wrap the model's collect_rollouts, train and its VecEnv's step with wall-clock timers."""
     totals = {"collect_s": 0.0, "train_s": 0.0, "train_calls": 0}
     collect, train = model.collect_rollouts, model.train
 
@@ -56,6 +56,18 @@ def timed(model: Any) -> dict[str, float]:
         totals["train_calls"] += 1
 
     model.collect_rollouts, model.train = collect_timed, train_timed
+
+    env = model.get_env()
+    env_step = env.step
+
+    def step_timed(actions: Any) -> Any:
+        start = time.perf_counter()
+        out = env_step(actions)
+        totals["env_s"] += time.perf_counter() - start
+        return out
+
+    totals["env_s"] = 0.0
+    env.step = step_timed
     return totals
 
 
@@ -120,6 +132,8 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[s
         "train_s": totals["train_s"],
         "train_s_per_batch": totals["train_s"] / max(1, totals["train_calls"]),
         "collect_fraction": totals["collect_s"] / wall,
+        "env_step_s": totals["env_s"],
+        "env_fraction": totals["env_s"] / wall,
         "peak_rss_mb": peak_rss_mb(),
     }
 
@@ -154,14 +168,15 @@ def main(argv: list[str] | None = None) -> int:
             )
             print(
                 f"{'algo':<8} {'steps/s':>9} {'of raw':>7} {'collect s':>10} {'train s/batch':>14} "
-                f"{'collect %':>10} {'RSS MB':>8}"
+                f"{'collect %':>10} {'env.step %':>11} {'RSS MB':>8}"
             )
             for r in results.values():
                 r["raw_env_steps_per_s"] = raw
                 r["fraction_of_raw"] = r["steps_per_s"] / raw
                 print(
                     f"{r['algo']:<8} {r['steps_per_s']:9.0f} {r['fraction_of_raw']:7.2f} {r['collect_s']:10.2f} "
-                    f"{r['train_s_per_batch']:14.3f} {100 * r['collect_fraction']:9.0f}% {r['peak_rss_mb']:8.0f}"
+                    f"{r['train_s_per_batch']:14.3f} {100 * r['collect_fraction']:9.0f}% {100 * r['env_fraction']:10.0f}% "
+                    f"{r['peak_rss_mb']:8.0f}"
                 )
                 rows.append(r)
             if "TRPO" in results and "GAETRPO" in results:

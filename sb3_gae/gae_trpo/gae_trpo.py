@@ -3,6 +3,7 @@ from __future__ import annotations
 import copy
 import numbers
 import warnings
+from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -10,9 +11,10 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
-from stable_baselines3.common.distributions import Distribution, kl_divergence
+from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution, kl_divergence
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutBufferSamples, Schedule
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
@@ -25,6 +27,7 @@ from sb3_gae.common.buffers import (
     _LambdaReturnMixin,
 )
 from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_supported
+from sb3_gae.common.mlp_curvature import MLPCurvature, gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
 from sb3_gae.common.nan_guard import NonFiniteGuard
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
@@ -79,6 +82,19 @@ def _every_kth(observations: th.Tensor | dict[str, th.Tensor], k: int) -> th.Ten
     if isinstance(observations, dict):
         return {key: value[::k] for key, value in observations.items()}
     return observations[::k]
+
+
+def hand_curvature_models(policy: ActorCriticPolicy) -> tuple[MLPCurvature | None, MLPCurvature | None]:
+    """
+    The actor's and the critic's MLPs for :mod:`sb3_gae.common.mlp_curvature` (None where the policy has
+    another shape: a non-Gaussian or squashed distribution, gSDE, a custom ``mlp_extractor``).
+    """
+    if type(policy.mlp_extractor) is not MlpExtractor:
+        return None, None
+    actor = None
+    if type(policy.action_dist) is DiagGaussianDistribution and not policy.squash_output:
+        actor = MLPCurvature.of(policy.mlp_extractor.policy_net, policy.action_net)
+    return actor, MLPCurvature.of(policy.mlp_extractor.value_net, policy.value_net)
 
 
 def _unique_parameters(modules: list[nn.Module]) -> list[nn.Parameter]:
@@ -338,6 +354,9 @@ class GAETRPO(OnPolicyAlgorithm):
         self.normalize_advantage = normalize_advantage
         self.advantage_estimator = advantage_estimator
         self.fast_rollouts = fast_rollouts
+        # curvature products by hand for MLP policies (sb3_gae.common.mlp_curvature); False: autograd's
+        # double backward, the same matrices up to rounding
+        self.hand_curvature = True
         self.policy_step_failures = 0
         self.vf_step_failures = 0
 
@@ -370,7 +389,7 @@ class GAETRPO(OnPolicyAlgorithm):
                     param.zero_()
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_actor_params", "_critic_params", "_lean_policy"]
+        return [*super()._excluded_save_params(), "_actor_params", "_critic_params", "_lean_policy", "_curvature_models"]
 
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
@@ -383,6 +402,32 @@ class GAETRPO(OnPolicyAlgorithm):
         super().set_parameters(*args, **kwargs)
         # load() rebuilds the policy: split its (new) parameters again.
         self._actor_params, self._critic_params = actor_critic_parameters(self.policy)
+
+    # ------------------------------------------------------------------ curvature products by hand
+    def _hand_curvature(self) -> tuple[MLPCurvature | None, MLPCurvature | None]:
+        cached = getattr(self, "_curvature_models", None)
+        if cached is None or cached[0] is not self.policy:
+            cached = (self.policy, *hand_curvature_models(self.policy))
+            self._curvature_models = cached
+        return cached[1], cached[2]
+
+    def _hand_fisher_product(self, observations: th.Tensor | dict[str, th.Tensor]) -> Callable[[th.Tensor], th.Tensor] | None:
+        actor, _ = self._hand_curvature()
+        if not self.hand_curvature or actor is None:
+            return None
+        with th.no_grad():
+            features = BasePolicy.extract_features(self.policy, observations, self.policy.pi_features_extractor)
+        return gaussian_fisher_product_fn(actor, features, self._actor_params, self.policy.log_std, self.cg_damping)
+
+    def _hand_gauss_newton_product(
+        self, observations: th.Tensor | dict[str, th.Tensor], sigma2: float
+    ) -> Callable[[th.Tensor], th.Tensor] | None:
+        _, critic = self._hand_curvature()
+        if not self.hand_curvature or critic is None:
+            return None
+        with th.no_grad():
+            features = BasePolicy.extract_features(self.policy, observations, self.policy.vf_features_extractor)
+        return mlp_gauss_newton_product_fn(critic, features, self._critic_params, sigma2, self.vf_cg_damping)
 
     # ------------------------------------------------------------------ policy step (§6.1)
     def _policy_step(
@@ -409,16 +454,18 @@ class GAETRPO(OnPolicyAlgorithm):
         objective = (advantages * th.exp(distribution.log_prob(actions) - old_log_prob)).mean()
         gradient = flat_grad(objective, params, retain_graph=True)
         k = self.curvature_sub_sampling_factor
-        if k == 1:
-            curvature_kl = per_state_kl(old_distribution, distribution).mean()
-        else:
-            # Fisher-vector products on every k-th state only (as rllab's and baselines' TRPO); the gradient,
-            # the line search and its KL check keep the whole batch
-            sub_observations = _every_kth(observations, k)
-            with th.no_grad():
-                old_sub = copy.copy(self.policy.get_distribution(sub_observations))
-            curvature_kl = per_state_kl(old_sub, self.policy.get_distribution(sub_observations)).mean()
-        fisher_vector_product = fisher_vector_product_fn(curvature_kl, params, self.cg_damping)
+        # Fisher-vector products on every k-th state only when k > 1 (as rllab's and baselines' TRPO); the
+        # gradient, the line search and its KL check keep the whole batch
+        curvature_observations = observations if k == 1 else _every_kth(observations, k)
+        fisher_vector_product = self._hand_fisher_product(curvature_observations)
+        if fisher_vector_product is None:
+            if k == 1:
+                curvature_kl = per_state_kl(old_distribution, distribution).mean()
+            else:
+                with th.no_grad():
+                    old_sub = copy.copy(self.policy.get_distribution(curvature_observations))
+                curvature_kl = per_state_kl(old_sub, self.policy.get_distribution(curvature_observations)).mean()
+            fisher_vector_product = fisher_vector_product_fn(curvature_kl, params, self.cg_damping)
 
         return trust_region_step(
             params,
@@ -455,11 +502,16 @@ class GAETRPO(OnPolicyAlgorithm):
             values = self.policy.predict_values(observations).flatten()
             return th.mean((values - values_old) ** 2) / (2.0 * sigma2)
 
+        k = self.curvature_sub_sampling_factor
+        curvature_observations = observations if k == 1 else _every_kth(observations, k)  # k > 1: every k-th state
+        gauss_newton_product = self._hand_gauss_newton_product(curvature_observations, sigma2)
         values = self.policy.predict_values(observations).flatten()
-        gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=True)
-        if self.curvature_sub_sampling_factor > 1:  # Gauss–Newton products on every k-th state only
-            values = self.policy.predict_values(_every_kth(observations, self.curvature_sub_sampling_factor)).flatten()
-        gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
+        reuse_graph = gauss_newton_product is None and k == 1  # autograd's products differentiate this graph again
+        gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=reuse_graph)
+        if gauss_newton_product is None:
+            if k > 1:
+                values = self.policy.predict_values(curvature_observations).flatten()
+            gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
 
         result = trust_region_step(
             params,

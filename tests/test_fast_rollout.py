@@ -157,7 +157,8 @@ def test_exact_batch_falls_back_to_the_loop_where_a_batched_product_differs():
         per_step = th.cat([th.relu(good(x[2 * t : 2 * t + 2].clone())) for t in range(6)])
         exact_batch = _ExactBatch([bad, th.relu])
         assert th.equal(exact_batch(x, 6, 2), per_step)
-        assert exact_batch._plans[(6, 2)][0] == -1  # the loop for the linear layer, batching for the ReLU
+        assert exact_batch._plans[(6, 2)][0] < 0  # the loop for the linear layer, batching for the ReLU
+        assert exact_batch._plans[(6, 2)][1] == 0
         assert th.equal(exact_batch(x, 6, 2), per_step) and exact_batch.replans == 0
         # a plan that stops matching (here: a later rollout where the candidate drifts) is chosen again
         exact_batch = _ExactBatch([good, th.relu])

@@ -96,7 +96,7 @@ def _layer_ops(module: nn.Module) -> list[Op] | None:
         if type(layer) is nn.Linear:
             ops.append(_Linear(layer))
         elif type(layer) is nn.ReLU and not layer.inplace:
-            ops.append(F.relu)
+            ops.append(th.relu)
         elif type(layer) is nn.Tanh:
             ops.append(th.tanh)
         elif type(layer) is nn.Identity:
@@ -133,12 +133,17 @@ class _ExactBatch:
 
     def __init__(self, ops: Sequence[Op]):
         self.ops = list(ops)
-        self._plans: dict[tuple[int, int], list[int]] = {}  # (n_steps, n_envs) -> candidate index per op (-1: loop)
+        # (n_steps, n_envs) -> per op: the index of its batched candidate, or -1 / -2: the per-step loop on
+        # views / on fresh copies of the rows
+        self._plans: dict[tuple[int, int], list[int]] = {}
         self.replans = 0
 
     @staticmethod
-    def _loop(op: Op, x: th.Tensor, n_steps: int, n_envs: int) -> th.Tensor:
-        return th.cat([op(x[t * n_envs : (t + 1) * n_envs].clone()) for t in range(n_steps)])
+    def _loop(op: Op, x: th.Tensor, n_steps: int, n_envs: int, fresh: bool = True) -> th.Tensor:
+        """The per-step calls: on fresh copies of each step's rows (as SB3's tensors are), or on views of them."""
+        if fresh:
+            return th.cat([op(x[t * n_envs : (t + 1) * n_envs].clone()) for t in range(n_steps)])
+        return th.cat([op(x[t * n_envs : (t + 1) * n_envs]) for t in range(n_steps)])
 
     def _reference(self, x: th.Tensor, n_envs: int, steps: Sequence[int]) -> th.Tensor:
         return th.cat([_chain(self.ops)(x[t * n_envs : (t + 1) * n_envs].clone()) for t in steps])
@@ -148,7 +153,9 @@ class _ExactBatch:
         for op in self.ops:
             exact = self._loop(op, x, n_steps, n_envs)
             candidates = op.batched(x, n_steps, n_envs) if isinstance(op, _Linear) else [op(x)]
-            choice = next((i for i, y in enumerate(candidates) if th.equal(y, exact)), -1)
+            choice = next((i for i, y in enumerate(candidates) if th.equal(y, exact)), None)
+            if choice is None:  # the loop: on views of the rows (-1) where that gives the same bits, else on copies (-2)
+                choice = -1 if th.equal(self._loop(op, x, n_steps, n_envs, fresh=False), exact) else -2
             plan.append(choice)
             x = exact
         return x, plan
@@ -160,7 +167,7 @@ class _ExactBatch:
             out = x
             for op, choice in zip(self.ops, plan, strict=True):
                 if choice < 0:
-                    out = self._loop(op, out, n_steps, n_envs)
+                    out = self._loop(op, out, n_steps, n_envs, fresh=choice == -2)
                 elif isinstance(op, _Linear):
                     out = op.batched(out, n_steps, n_envs)[choice]
                 else:

@@ -11,8 +11,9 @@ __all__ = ["NonFiniteGuard"]
 
 
 def _check(name: str, array: np.ndarray, step: int) -> None:
-    array = np.asarray(array)
-    if np.issubdtype(array.dtype, np.floating) and not np.isfinite(array).all():
+    if type(array) is not np.ndarray:
+        array = np.asarray(array)
+    if array.dtype.kind in "fc" and not np.isfinite(array).all():  # integer observations are always finite
         env, *dims = (int(i) for i in np.argwhere(~np.isfinite(array))[0])
         raise NonFiniteError(
             f"Non-finite {name} from the environment: {array[(env, *dims)]!r} at env={env}"

@@ -75,7 +75,7 @@ class MLPCurvature:
         return h
 
     def jvp(self, tangents: Sequence[th.Tensor]) -> th.Tensor:
-        """``J v`` for the parameter tangents ``tangents`` (in the order of :attr:`parameters`): shape of the output."""
+        """``J v`` for the parameter tangents ``tangents`` (in the order of ``self.parameters``): shape of the output."""
         dz: th.Tensor | None = None
         k = 0
         for i, layer in enumerate(self.linears):
@@ -92,7 +92,7 @@ class MLPCurvature:
         return dz
 
     def vjp(self, u: th.Tensor) -> list[th.Tensor]:
-        """``Jᵀ u`` for a cotangent ``u`` of the output's shape, one tensor per parameter (order of :attr:`parameters`)."""
+        """``Jᵀ u`` for a cotangent ``u`` of the output's shape, one tensor per parameter (order of ``self.parameters``)."""
         grads: list[th.Tensor] = []
         for i in range(len(self.linears) - 1, -1, -1):
             layer = self.linears[i]

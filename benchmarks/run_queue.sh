@@ -14,7 +14,4 @@ run fig3_cartpole
 run fig45_robots --metrics return_mean x_velocity_mean --x timesteps
 run peers_mujoco --metrics eval_return_mean --x timesteps
 $PY benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/peers_mujoco \
-  --metrics eval_return_mean --x wall_s >/dev/null && \
-  for f in benchmarks/results/peers_mujoco/curves_*.png; do mv "$f" "${f%.png}_wall.png"; done
-$PY benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/peers_mujoco \
-  --metrics eval_return_mean --x timesteps >/dev/null
+  --metrics eval_return_mean --x wall_s --suffix _wall >/dev/null

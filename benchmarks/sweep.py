@@ -445,6 +445,7 @@ def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: st
                 "seeds": n,
                 "final_return_mean": float(np.mean(finals)) if n else float("nan"),
                 "final_return_se": float(np.std(finals, ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
+                "final_return_std": float(np.std(finals, ddof=1)) if n > 1 else float("nan"),
                 "auc_mean": float(np.mean(aucs)) if n else float("nan"),
                 "auc_se": float(np.std(aucs, ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
                 "wall_s_mean": float(np.mean([r["wall_s"] for r in runs])),
@@ -548,7 +549,7 @@ def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
     return styles
 
 
-def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration") -> int:
+def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration", suffix: str = "") -> int:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -558,15 +559,21 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
     if not results:
         print(f"no results in {out / 'runs'}")
         return 1
-    rows = summarise(results)
+    key = grid.get("summary_metric", "return_mean")
+    rows = summarise(results, key=key)
+    what = METRIC_LABELS.get(key, key)
     lines = [
-        "| env | variant | seeds | final return (mean ± s.e.) | area under curve (mean ± s.e.) |",
-        "|---|---|---|---|---|",
+        f"Metric: {what} (`{key}`); final = mean of the last 10 % of each run's curve; spread over seeds.",
+        "",
+        "| env | variant | seeds | final (mean ± s.e.) | final (mean ± std) | area under curve (mean ± s.e.) "
+        "| wall s per run |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['env']} | {r['label']} | {r['seeds']} | {r['final_return_mean']:.1f} ± {r['final_return_se']:.1f} "
-            f"| {r['auc_mean']:.1f} ± {r['auc_se']:.1f} |"
+            f"| {r['final_return_mean']:.1f} ± {r['final_return_std']:.1f} | {r['auc_mean']:.1f} ± {r['auc_se']:.1f} "
+            f"| {r['wall_s_mean']:.0f} |"
         )
     lines += ["", *lambda_verdicts(rows)]
     table = "\n".join(lines)
@@ -591,7 +598,7 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
         axes[0][0].legend(fontsize=7)
         fig.suptitle(f"{grid.get('name', '')}: {env}")
         fig.tight_layout()
-        fig.savefig(out / f"curves_{re.sub(r'[^A-Za-z0-9]+', '_', env)}.png", dpi=90)
+        fig.savefig(out / f"curves_{re.sub(r'[^A-Za-z0-9]+', '_', env)}{suffix}.png", dpi=90)
         plt.close(fig)
     return 0
 
@@ -610,11 +617,12 @@ def main(argv: list[str] | None = None) -> int:
     rep_p.add_argument("--out", required=True)
     rep_p.add_argument("--metrics", nargs="+", default=["return_mean", "cost"], help="curve keys (cost = −return)")
     rep_p.add_argument("--x", choices=["iteration", "timesteps", "wall_s"], default="iteration")
+    rep_p.add_argument("--suffix", default="", help="appended to the PNG names (e.g. _wall for a second x axis)")
     args = parser.parse_args(argv)
     grid = load_grid(args.grid)
     out = Path(args.out)
     if args.command == "report":
-        return report(grid, out, args.metrics, args.x)
+        return report(grid, out, args.metrics, args.x, args.suffix)
     out.mkdir(parents=True, exist_ok=True)
     if args.storage:
         return run_distributed(grid, out, args.storage, args.study_name)

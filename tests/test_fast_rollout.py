@@ -110,15 +110,28 @@ def test_gsde_falls_back_to_sb3():
     model.learn(64)
 
 
-@pytest.mark.parametrize("n_envs", [1, 3, 8])
-@pytest.mark.parametrize("activation", ["tanh", "relu"])
-def test_batched_critic_and_log_prob_match_sb3_on_mujoco(n_envs, activation):
-    """Hopper (11 obs, 3 actions): the shapes where a flat matrix product does or does not sum like a 1-row one."""
+@pytest.mark.parametrize(
+    ("env_id", "n_envs", "activation"),
+    [
+        ("Hopper-v5", 1, "tanh"),
+        ("Hopper-v5", 3, "tanh"),
+        ("Hopper-v5", 8, "tanh"),
+        ("Hopper-v5", 1, "relu"),
+        ("Hopper-v5", 3, "relu"),
+        ("Hopper-v5", 8, "relu"),
+        ("GaeHumanoid-v0", 1, "relu"),  # 33 observations, 10 actions
+        ("GaeHumanoid-v0", 8, "relu"),
+    ],
+)
+def test_batched_critic_and_log_prob_match_sb3_on_mujoco(env_id, n_envs, activation):
+    """The shapes where a flat matrix product does or does not sum like a 1-row one (Hopper: 11 obs, 3 actions)."""
+    import gae_envs  # noqa: F401  (registers GaeHumanoid-v0)
+
     activation_fn = {"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[activation]
     kwargs = {"net_arch": {"pi": [50, 50], "vf": [50, 50]}, "activation_fn": activation_fn}
     n_steps = 64
-    fast, _ = run(True, "Hopper-v5", 40, n_envs=n_envs, n_steps=n_steps, policy_kwargs=kwargs)
-    slow, _ = run(False, "Hopper-v5", 40, n_envs=n_envs, n_steps=n_steps, policy_kwargs=kwargs)
+    fast, _ = run(True, env_id, 40, n_envs=n_envs, n_steps=n_steps, policy_kwargs=kwargs)
+    slow, _ = run(False, env_id, 40, n_envs=n_envs, n_steps=n_steps, policy_kwargs=kwargs)
     for name in BUFFER_FIELDS:
         np.testing.assert_array_equal(getattr(fast.rollout_buffer, name), getattr(slow.rollout_buffer, name), err_msg=name)
     lean = fast._lean_policy

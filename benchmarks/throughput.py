@@ -103,6 +103,8 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[s
     if algo == "GAETRPO" and args.curvature_sub_sampling > 1:
         kwargs["curvature_sub_sampling_factor"] = args.curvature_sub_sampling
     model = ALGOS[algo]("MlpPolicy", env, **kwargs)
+    if algo == "GAETRPO" and args.autograd_curvature:
+        model.hand_curvature = False
     model.learn(n_steps * n_envs)  # warm-up iteration (not timed)
     totals = timed(model)
     total = n_steps * n_envs * args.iterations
@@ -151,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--slow-collector", action="store_true", help="GAETRPO with SB3's own collect_rollouts")
     parser.add_argument(
         "--curvature-sub-sampling", type=int, default=1, help="GAETRPO's curvature_sub_sampling_factor (1: full batch)"
+    )
+    parser.add_argument(
+        "--autograd-curvature", action="store_true", help="GAETRPO with autograd's Fisher / Gauss-Newton products"
     )
     parser.add_argument("--profile", default=None, help="write a pyinstrument profile per run into this folder")
     parser.add_argument("--json", default=None, help="write the results here")

@@ -31,7 +31,8 @@ import sb3_gae
 from sb3_gae import GAETRPO
 
 NETWORK = {"net_arch": {"pi": [50, 50], "vf": [50, 50]}, "activation_fn": nn.ReLU}
-ALGOS = {"TRPO": TRPO, "GAETRPO": GAETRPO, "PPO": PPO}
+# GAETRPO-autograd: GAETRPO with autograd's Fisher / Gauss-Newton products instead of the hand-written ones
+ALGOS = {"TRPO": TRPO, "GAETRPO": GAETRPO, "PPO": PPO, "GAETRPO-autograd": GAETRPO}
 
 
 def peak_rss_mb() -> float:
@@ -98,12 +99,12 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[s
     env = make_env(env_id, n_envs, args.seed, args.vec_env)
     n_steps = args.n_steps // n_envs
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
-    if algo == "GAETRPO" and args.slow_collector:
+    if algo.startswith("GAETRPO") and args.slow_collector:
         kwargs["fast_rollouts"] = False
-    if algo == "GAETRPO" and args.curvature_sub_sampling > 1:
+    if algo.startswith("GAETRPO") and args.curvature_sub_sampling > 1:
         kwargs["curvature_sub_sampling_factor"] = args.curvature_sub_sampling
     model = ALGOS[algo]("MlpPolicy", env, **kwargs)
-    if algo == "GAETRPO" and args.autograd_curvature:
+    if algo == "GAETRPO-autograd":
         model.hand_curvature = False
     model.learn(n_steps * n_envs)  # warm-up iteration (not timed)
     totals = timed(model)
@@ -154,9 +155,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--curvature-sub-sampling", type=int, default=1, help="GAETRPO's curvature_sub_sampling_factor (1: full batch)"
     )
-    parser.add_argument(
-        "--autograd-curvature", action="store_true", help="GAETRPO with autograd's Fisher / Gauss-Newton products"
-    )
     parser.add_argument("--profile", default=None, help="write a pyinstrument profile per run into this folder")
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args(argv)
@@ -172,14 +170,14 @@ def main(argv: list[str] | None = None) -> int:
                 f"{args.threads} torch thread(s); raw env: {raw:.0f} steps/s"
             )
             print(
-                f"{'algo':<8} {'steps/s':>9} {'of raw':>7} {'collect s':>10} {'train s/batch':>14} "
+                f"{'algo':<16} {'steps/s':>9} {'of raw':>7} {'collect s':>10} {'train s/batch':>14} "
                 f"{'collect %':>10} {'env.step %':>11} {'RSS MB':>8}"
             )
             for r in results.values():
                 r["raw_env_steps_per_s"] = raw
                 r["fraction_of_raw"] = r["steps_per_s"] / raw
                 print(
-                    f"{r['algo']:<8} {r['steps_per_s']:9.0f} {r['fraction_of_raw']:7.2f} {r['collect_s']:10.2f} "
+                    f"{r['algo']:<16} {r['steps_per_s']:9.0f} {r['fraction_of_raw']:7.2f} {r['collect_s']:10.2f} "
                     f"{r['train_s_per_batch']:14.3f} {100 * r['collect_fraction']:9.0f}% {100 * r['env_fraction']:10.0f}% "
                     f"{r['peak_rss_mb']:8.0f}"
                 )
@@ -188,6 +186,12 @@ def main(argv: list[str] | None = None) -> int:
                 ratio = results["GAETRPO"]["steps_per_s"] / results["TRPO"]["steps_per_s"]
                 train_ratio = results["GAETRPO"]["train_s_per_batch"] / results["TRPO"]["train_s_per_batch"]
                 print(f"GAETRPO / TRPO throughput: {ratio:.2f}x; train() time per batch GAETRPO / TRPO: {train_ratio:.2f}")
+            if "GAETRPO-autograd" in results and "GAETRPO" in results:
+                hand, autograd = results["GAETRPO"], results["GAETRPO-autograd"]
+                print(
+                    f"train() per batch, hand / autograd curvature products: "
+                    f"{hand['train_s_per_batch'] / autograd['train_s_per_batch']:.2f}"
+                )
             if "PPO" in results and "GAETRPO" in results:
                 print(f"GAETRPO / PPO throughput: {results['GAETRPO']['steps_per_s'] / results['PPO']['steps_per_s']:.2f}x")
     if args.json:

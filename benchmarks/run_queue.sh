@@ -12,6 +12,8 @@ run() {  # grid, report args...
 }
 run fig3_cartpole
 run fig45_robots --metrics return_mean x_velocity_mean --x timesteps
+run fig4_humanoid_1m --metrics return_mean x_velocity_mean --x timesteps
+run fig5_tars_1m --metrics return_mean x_velocity_mean --x timesteps
 run peers_mujoco --metrics eval_return_mean --x timesteps
 $PY benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/peers_mujoco \
   --metrics eval_return_mean --x wall_s --suffix _wall >/dev/null

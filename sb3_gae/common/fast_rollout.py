@@ -115,11 +115,6 @@ def _chain(ops: Sequence[Op]) -> Op:
     return forward
 
 
-def _compile_sequential(module: nn.Module) -> Op:
-    ops = _layer_ops(module)
-    return module if ops is None else _chain(ops)
-
-
 class _ExactBatch:
     """
     Evaluates a chain of per-step operations on a whole rollout (``n_steps * n_envs`` rows) at once, with
@@ -213,18 +208,19 @@ class _LeanPolicy:
             and type(policy.pi_features_extractor) is FlattenExtractor
             and type(policy.vf_features_extractor) is FlattenExtractor
         )
-        self.actor = _compile_sequential(policy.mlp_extractor.policy_net)
-        self.critic = _compile_sequential(policy.mlp_extractor.value_net)
-        self.action_head = _compile_sequential(policy.action_net)
-        self.value_head = _compile_sequential(policy.value_net)
+        actor_ops = _layer_ops(policy.mlp_extractor.policy_net)
+        action_ops = _layer_ops(policy.action_net)
+        critic_ops = _layer_ops(policy.mlp_extractor.value_net)
+        head_ops = _layer_ops(policy.value_net)
+        # unknown layers: the modules themselves (same numbers, more overhead)
+        self.actor = policy.mlp_extractor.policy_net if actor_ops is None else _chain(actor_ops)
+        self.action_head = policy.action_net if action_ops is None else _chain(action_ops)
+        self.critic = policy.mlp_extractor.value_net if critic_ops is None else _chain(critic_ops)
+        self.value_head = policy.value_net if head_ops is None else _chain(head_ops)
+        self.actor_ops, self.action_ops = actor_ops or [], action_ops or []
         self.gaussian = isinstance(policy.action_dist, DiagGaussianDistribution)
         self._action_shape: tuple[int, ...] = tuple(policy.action_space.shape or ())
         self._std: th.Tensor | None = None
-        self._log_std_for: th.Tensor | None = None
-        critic_ops = _layer_ops(policy.mlp_extractor.value_net)
-        head_ops = _layer_ops(policy.value_net)
-        actor_ops = _layer_ops(policy.mlp_extractor.policy_net)
-        action_ops = _layer_ops(policy.action_net)
         # the batched path: a flat Box observation (float dtype, as the buffer stores float32), a Gaussian
         # policy and a critic made of known layers
         self.batched_ok = (
@@ -287,9 +283,6 @@ class _LeanPolicy:
         log_prob = (-((actions - mean) ** 2) / (2 * self._var) - self._log_scale - _LOG_SQRT_2PI).sum(dim=1)
         return actions.reshape((-1, *self._action_shape)), values, log_prob
 
-    def rollout_actor(self, n_steps: int, n_envs: int) -> _RolloutActor:
-        return _RolloutActor(self, n_steps, n_envs)
-
 
 class _RolloutActor:
     """
@@ -297,17 +290,17 @@ class _RolloutActor:
 
     The parameters are used through ``detach()`` views (same storage, so in-place updates are still seen, and
     no autograd graph is built, which spares a ``no_grad`` block per step); the observation is cast to
-    float32 into one staging tensor (``.float()``'s rounding); the action head writes the mean, and the
-    generator the noise, straight into per-rollout arrays; ``mean + eps * std`` is evaluated in numpy
-    (IEEE float32, the same bits as torch) straight into the buffer's action row.
+    float32 into one staging tensor (``.float()``'s rounding); the action head writes the mean straight into
+    a per-rollout array (the log-probabilities need it at the end) and the generator the noise into one
+    staging tensor; ``mean + eps * std`` is evaluated in numpy (IEEE float32, the same bits as torch)
+    straight into the buffer's action row.
     """
 
     def __init__(self, lean: _LeanPolicy, n_steps: int, n_envs: int):
         policy = lean.policy
-        actor_ops = _layer_ops(policy.mlp_extractor.policy_net)
-        (head,) = _layer_ops(policy.action_net)  # type: ignore[misc]
-        assert actor_ops is not None and isinstance(head, _Linear)
-        self.actor = _chain([op.detached() if isinstance(op, _Linear) else op for op in actor_ops])
+        (head,) = lean.action_ops
+        assert isinstance(head, _Linear)
+        self.actor = _chain([op.detached() if isinstance(op, _Linear) else op for op in lean.actor_ops])
         self.head_weight_t = head.weight.detach().t()
         self.head_bias = None if head.bias is None else head.bias.detach()
         obs_dim = int(np.prod(policy.observation_space.shape or ()))
@@ -315,9 +308,9 @@ class _RolloutActor:
         self.stage_np = self.stage.numpy()
         action_dim = int(np.prod(policy.action_space.shape or ()))
         self.means = np.empty((n_steps, n_envs, action_dim), dtype=np.float32)
-        self.eps = np.empty((n_steps, n_envs, action_dim), dtype=np.float32)
         self.mean_rows = list(th.from_numpy(self.means).unbind(0))
-        self.eps_rows = list(th.from_numpy(self.eps).unbind(0))
+        self.eps = th.empty((n_envs, action_dim), dtype=th.float32)
+        self.eps_np = self.eps.numpy()
         with th.no_grad():
             mean_shape = th.empty((n_envs, action_dim))
             self.std = lean.std(mean_shape).numpy()  # ones_like(mean) * exp(log_std)
@@ -332,8 +325,8 @@ class _RolloutActor:
             th.mm(latent, self.head_weight_t, out=self.mean_rows[pos])
         else:
             th.addmm(self.head_bias, latent, self.head_weight_t, out=self.mean_rows[pos])
-        self.eps_rows[pos].normal_()
-        np.multiply(self.eps[pos], self.std, out=out)
+        self.eps.normal_()
+        np.multiply(self.eps_np, self.std, out=out)
         np.add(self.means[pos], out, out=out)
 
 
@@ -476,7 +469,7 @@ def _collect_batched(
     high = model.action_space.high  # type: ignore[attr-defined]
     action_shape = (-1, *model.action_space.shape)  # type: ignore[misc]
     gamma = model.gamma
-    actor = lean.rollout_actor(buffer.buffer_size, n_envs)
+    actor = _RolloutActor(lean, buffer.buffer_size, n_envs)
     buffer_observations, buffer_actions = buffer.observations, buffer.actions
     buffer_rewards, buffer_starts = buffer.rewards, buffer.episode_starts
     update_info_buffer = model._update_info_buffer

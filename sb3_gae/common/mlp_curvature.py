@@ -116,6 +116,14 @@ def _flat_tangents(vector: th.Tensor, parameters: Sequence[nn.Parameter]) -> lis
     return out
 
 
+def _scatter(grads: Sequence[th.Tensor], chain: Sequence[int], n_parameters: int) -> list[th.Tensor]:
+    """The MLP's flattened gradients at their positions in the parameter list (others left empty)."""
+    out: list[th.Tensor] = [th.empty(0)] * n_parameters
+    for i, grad in zip(chain, grads, strict=True):
+        out[i] = grad.reshape(-1)
+    return out
+
+
 def _positions(parameters: Sequence[th.Tensor], subset: Sequence[th.Tensor]) -> list[int] | None:
     index = {id(p): i for i, p in enumerate(parameters)}
     if any(id(p) not in index for p in subset):
@@ -153,9 +161,7 @@ def gaussian_fisher_product_fn(
     def product(vector: th.Tensor) -> th.Tensor:
         tangents = _flat_tangents(vector, parameters)
         grads = curvature.vjp(curvature.jvp([tangents[i] for i in chain]) * scale)
-        out: list[th.Tensor] = [th.empty(0)] * len(parameters)
-        for i, grad in zip(chain, grads, strict=True):
-            out[i] = grad.reshape(-1)
+        out = _scatter(grads, chain, len(parameters))
         out[std_position[0]] = 2.0 * tangents[std_position[0]].reshape(-1)
         return th.cat(out) + damping * vector
 
@@ -189,9 +195,6 @@ def mlp_gauss_newton_product_fn(
     def product(vector: th.Tensor) -> th.Tensor:
         tangents = _flat_tangents(vector, parameters)
         grads = curvature.vjp(curvature.jvp([tangents[i] for i in chain]) / n)
-        out: list[th.Tensor] = [th.empty(0)] * len(parameters)
-        for i, grad in zip(chain, grads, strict=True):
-            out[i] = grad.reshape(-1)
-        return (th.cat(out) + damping * vector) / sigma2
+        return (th.cat(_scatter(grads, chain, len(parameters))) + damping * vector) / sigma2
 
     return product

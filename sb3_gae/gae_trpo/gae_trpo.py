@@ -381,7 +381,7 @@ class GAETRPO(OnPolicyAlgorithm):
                 **self.rollout_buffer_kwargs,
             }
         super()._setup_model()
-        self._actor_params, self._critic_params = actor_critic_parameters(self.policy)
+        self._split_policy()
         if self.advantage_estimator == "no_value_function":
             # No value function: V ≡ 0 exactly (so the timeout bootstrap adds nothing) and never trained.
             with th.no_grad():
@@ -401,18 +401,16 @@ class GAETRPO(OnPolicyAlgorithm):
     def set_parameters(self, *args: Any, **kwargs: Any) -> None:
         super().set_parameters(*args, **kwargs)
         # load() rebuilds the policy: split its (new) parameters again.
+        self._split_policy()
+
+    def _split_policy(self) -> None:
+        """Actor / critic parameters, and the MLPs of the hand curvature products, of the current policy."""
         self._actor_params, self._critic_params = actor_critic_parameters(self.policy)
+        self._curvature_models = hand_curvature_models(self.policy)
 
     # ------------------------------------------------------------------ curvature products by hand
-    def _hand_curvature(self) -> tuple[MLPCurvature | None, MLPCurvature | None]:
-        cached = getattr(self, "_curvature_models", None)
-        if cached is None or cached[0] is not self.policy:
-            cached = (self.policy, *hand_curvature_models(self.policy))
-            self._curvature_models = cached
-        return cached[1], cached[2]
-
     def _hand_fisher_product(self, observations: th.Tensor | dict[str, th.Tensor]) -> Callable[[th.Tensor], th.Tensor] | None:
-        actor, _ = self._hand_curvature()
+        actor, _ = self._curvature_models
         if not self.hand_curvature or actor is None:
             return None
         with th.no_grad():
@@ -422,7 +420,7 @@ class GAETRPO(OnPolicyAlgorithm):
     def _hand_gauss_newton_product(
         self, observations: th.Tensor | dict[str, th.Tensor], sigma2: float
     ) -> Callable[[th.Tensor], th.Tensor] | None:
-        _, critic = self._hand_curvature()
+        _, critic = self._curvature_models
         if not self.hand_curvature or critic is None:
             return None
         with th.no_grad():

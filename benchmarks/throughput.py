@@ -41,7 +41,7 @@ def peak_rss_mb() -> float:
 
 def timed(model: Any) -> dict[str, float]:
     """Wrap the model's collect_rollouts, train and its VecEnv's step with wall-clock timers."""
-    totals = {"collect_s": 0.0, "train_s": 0.0, "train_calls": 0}
+    totals = {"collect_s": 0.0, "train_s": 0.0, "train_calls": 0, "env_s": 0.0}
     collect, train = model.collect_rollouts, model.train
 
     def collect_timed(*args: Any, **kwargs: Any) -> bool:
@@ -67,7 +67,6 @@ def timed(model: Any) -> dict[str, float]:
         totals["env_s"] += time.perf_counter() - start
         return out
 
-    totals["env_s"] = 0.0
     env.step = step_timed
     return totals
 

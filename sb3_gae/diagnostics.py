@@ -52,7 +52,7 @@ from stable_baselines3.common.utils import explained_variance, obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from torch import nn
 
-from sb3_gae.common.buffers import discounted_reward_to_go, lambda_return_advantages, time_dependent_baseline
+from sb3_gae.common.buffers import lambda_return_advantages, no_value_function_advantages
 from sb3_gae.gae_trpo.gae_trpo import actor_critic_parameters
 
 __all__ = [
@@ -301,8 +301,9 @@ def estimator_advantages(
       episode's last reward, exactly once, as SB3's ``collect_rollouts`` does, and the batch's end bootstraps
       with V of the next observation. The recursion is :func:`~sb3_gae.common.buffers.lambda_return_advantages`.
     - ``lam=None``: the "no value function" estimator, discounted reward-to-go (no bootstrap anywhere, V ≡ 0)
-      minus the batch-mean return at the same episode timestep
-      (:func:`~sb3_gae.common.buffers.time_dependent_baseline`).
+      minus the leave-one-out mean return at the same episode timestep, from the episodes that end inside the
+      batch only; the segment cut at the batch's end gets advantage 0
+      (:func:`~sb3_gae.common.buffers.no_value_function_advantages`).
 
     :param rollout: the stored batch
     :param values: V(s_t), (n_steps, n_envs); unused for ``lam=None``
@@ -313,8 +314,10 @@ def estimator_advantages(
     :return: advantages, (n_steps, n_envs), float64
     """
     if lam is None:
-        reward_to_go = discounted_reward_to_go(rollout.rewards, rollout.episode_starts, rollout.dones, gamma)
-        return reward_to_go - time_dependent_baseline(reward_to_go, rollout.timesteps)
+        advantages, _ = no_value_function_advantages(
+            rollout.rewards, rollout.episode_starts, rollout.dones, rollout.timesteps, gamma
+        )
+        return advantages
     assert values is not None and last_values is not None and timeout_values is not None
     rewards = rollout.rewards.copy()
     np.add.at(rewards, (rollout.timeout_steps, rollout.timeout_envs), gamma * timeout_values)

@@ -145,29 +145,69 @@ def test_value_targets_have_their_own_lambda(vf_lambda):
     np.testing.assert_allclose(buffer.returns, expected, rtol=1e-5, atol=1e-5)
 
 
-def test_no_value_function_estimator():
-    rewards, values, starts, last_values, dones = random_rollout(5, n_steps=30, n_envs=2)
-    starts[0] = 1.0
+def _complete(starts, dones, t, env):
+    """Whether the episode holding (t, env) ends inside the rollout."""
+    n_steps = starts.shape[0]
+    return any(starts[u, env] for u in range(t + 1, n_steps)) or bool(dones[env])
+
+
+@pytest.mark.parametrize("seed", [5, 6])
+def test_no_value_function_estimator(seed):
+    rewards, values, starts, last_values, dones = random_rollout(seed, n_steps=30, n_envs=3, p_end=0.1)
     buffer = filled_buffer(rewards, values, starts, gae_lambda=0.5, vf_lambda=1.0, estimator="no_value_function")
     buffer.compute_returns_and_advantage(th.as_tensor(last_values), dones)
     n_steps, n_envs = rewards.shape
     returns = np.zeros((n_steps, n_envs))
     timestep = np.zeros((n_steps, n_envs), dtype=int)
+    complete = np.zeros((n_steps, n_envs), dtype=bool)
     for env in range(n_envs):
         for t in range(n_steps):
             end, _ = segment_end(starts, dones, t, env)
             returns[t, env] = sum(GAMMA ** (u - t) * rewards[u, env] for u in range(t, end))  # no V anywhere
             start = max(u for u in range(t + 1) if starts[u, env])
             timestep[t, env] = t - start
+            complete[t, env] = _complete(starts, dones, t, env)
+    assert complete.any() and not complete.all()  # both kinds of sample are present
     for env in range(n_envs):
         for t in range(n_steps):
-            baseline = returns[timestep == timestep[t, env]].mean()
-            assert buffer.advantages[t, env] == pytest.approx(returns[t, env] - baseline, abs=1e-4)
+            # the other complete-episode samples at the same timestep (leave-one-out)
+            others = [
+                returns[u, e]
+                for u in range(n_steps)
+                for e in range(n_envs)
+                if (u, e) != (t, env) and complete[u, e] and timestep[u, e] == timestep[t, env]
+            ]
+            expected = returns[t, env] - np.mean(others) if complete[t, env] and others else 0.0
+            assert buffer.advantages[t, env] == pytest.approx(expected, abs=1e-4)
     np.testing.assert_array_equal(buffer.timesteps, timestep)
     # values played no part
     other = filled_buffer(rewards, values * 100, starts, gae_lambda=0.5, vf_lambda=1.0, estimator="no_value_function")
     other.compute_returns_and_advantage(th.as_tensor(last_values * 100), dones)
     np.testing.assert_array_equal(other.advantages, buffer.advantages)
+
+
+def test_no_value_function_constant_reward_has_zero_advantage():
+    """
+    Issue 16: reward 1 per step, 1000-step episodes, 2000-step rollouts, so every true advantage is 0. Env 0's
+    episodes fill the rollout; env 1's are offset by 500 steps: its first 500 samples end an episode begun in the
+    previous rollout, its last 500 are an episode cut by the rollout's end.
+    """
+    n_steps, episode = 2000, 1000
+    steps = np.arange(n_steps)
+    timesteps = np.stack([steps % episode, (steps + episode // 2) % episode], axis=1)
+    starts = (timesteps == 0).astype(np.float32)
+    starts[0] = 1.0
+    rewards = np.ones((n_steps, 2), dtype=np.float32)
+    buffer = filled_buffer(rewards, np.zeros_like(rewards), starts, 1.0, 1.0, estimator="no_value_function")
+    starts[0, 1] = 0.0  # env 1's first sample continues an episode (its timestep says so)
+    buffer.episode_starts[:] = starts
+    buffer.timesteps[:] = timesteps
+    buffer.compute_returns_and_advantage(th.zeros(2), np.array([True, False]))
+    cut = np.zeros((n_steps, 2), dtype=bool)
+    cut[1500:, 1] = True
+    np.testing.assert_allclose(buffer.advantages[~cut], 0.0, atol=1e-6)  # equal returns at equal timesteps
+    np.testing.assert_array_equal(buffer.advantages[cut], 0.0)  # the cut episode: masked, no gradient
+    assert buffer.returns[1500, 1] == pytest.approx((1 - GAMMA**500) / (1 - GAMMA), rel=1e-5)  # its cut return
 
 
 def test_episode_timesteps_carry_across_rollouts():

@@ -25,9 +25,11 @@ __all__ = [
     "LambdaReturnDictRolloutBuffer",
     "LambdaReturnRolloutBuffer",
     "NonFiniteError",
+    "check_rollout_outputs",
+    "complete_episode_mask",
     "discounted_reward_to_go",
     "lambda_return_advantages",
-    "time_dependent_baseline",
+    "no_value_function_advantages",
 ]
 
 ADVANTAGE_ESTIMATORS = ("gae", "no_value_function")
@@ -46,6 +48,22 @@ def _check_finite(name: str, array: np.ndarray, origin: str) -> None:
             f"They come from {origin}. Training stopped before any parameter was updated; "
             "wrap the environment in `VecCheckNan` to find the step that produced it."
         )
+
+
+_OVERFLOW = "an overflow of float32 (|value| > 3.4e38): rescale the rewards, e.g. with VecNormalize"
+
+
+def check_rollout_outputs(buffer: RolloutBuffer | DictRolloutBuffer) -> None:
+    """
+    Raise :class:`NonFiniteError` if the rewards, advantages or value targets of a filled buffer of *any*
+    rollout-buffer class hold a NaN or an infinity; advantages and targets are checked after their cast to
+    float32, where a finite float64 sum may overflow.
+
+    :param buffer: a buffer after ``compute_returns_and_advantage`` (before ``get``)
+    """
+    _check_finite("rewards", buffer.rewards, "the environment (or a reward wrapper / the timeout bootstrap)")
+    _check_finite("advantages", buffer.advantages, _OVERFLOW)
+    _check_finite("returns", buffer.returns, _OVERFLOW)
 
 
 def lambda_return_advantages(
@@ -107,19 +125,54 @@ def discounted_reward_to_go(rewards: np.ndarray, episode_starts: np.ndarray, don
     return lambda_return_advantages(rewards, zeros, episode_starts, zeros[0], dones, gamma, 1.0)
 
 
-def time_dependent_baseline(returns: np.ndarray, timesteps: np.ndarray) -> np.ndarray:
+def complete_episode_mask(episode_starts: np.ndarray, dones: np.ndarray) -> np.ndarray:
     """
-    The paper's "no value function" baseline: b(t) = mean of the returns of the batch at the same
-    timestep t of their episode.
+    Which samples belong to an episode that ends inside the rollout (by termination or truncation), so that
+    their reward-to-go is the episode's whole remaining return; the rest is the segment cut at the rollout's
+    end, whose return is unknown.
 
-    :param returns: (n_steps, n_envs)
-    :param timesteps: index of each sample within its episode, (n_steps, n_envs)
-    :return: b(timesteps), same shape
+    :param episode_starts: (n_steps, n_envs)
+    :param dones: whether the last step ended its episode, (n_envs,)
+    :return: boolean mask, (n_steps, n_envs)
     """
+    n_steps = episode_starts.shape[0]
+    complete = np.empty(episode_starts.shape, dtype=bool)
+    ended = np.asarray(dones, dtype=bool).reshape(episode_starts.shape[1:])
+    for step in reversed(range(n_steps)):
+        complete[step] = ended
+        ended = ended | (episode_starts[step] > 0)  # step - 1 ended its episode, or an end lies after it
+    return complete
+
+
+def no_value_function_advantages(
+    rewards: np.ndarray, episode_starts: np.ndarray, dones: np.ndarray, timesteps: np.ndarray, gamma: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """
+    The paper's "no value function" estimator: discounted reward-to-go R_n minus a time-dependent baseline, built
+    from the samples whose episode ends inside the rollout only.
+
+    The baseline of a sample is the *leave-one-out* mean of the reward-to-go of the other such samples at the same
+    episode timestep, b_n = (S_t − R_n) / (c_t − 1), so that a sample never baselines itself (and the advantages at
+    each timestep sum to zero). A sample of the segment cut at the rollout's end, or one with no other sample at
+    its timestep, gets advantage 0: it contributes nothing to the gradient (masked, not carried over).
+
+    :param rewards: (n_steps, n_envs)
+    :param episode_starts: (n_steps, n_envs)
+    :param dones: (n_envs,)
+    :param timesteps: index of each sample within its episode, (n_steps, n_envs)
+    :param gamma: discount γ
+    :return: (advantages, reward-to-go), both (n_steps, n_envs), float64; the mask is where advantages may be
+        nonzero: :func:`complete_episode_mask` and at least two samples at the timestep
+    """
+    reward_to_go = discounted_reward_to_go(rewards, episode_starts, dones, gamma)
+    complete = complete_episode_mask(episode_starts, dones)
     flat_t = timesteps.reshape(-1).astype(np.int64)
-    sums = np.bincount(flat_t, weights=returns.reshape(-1))
-    counts = np.bincount(flat_t)
-    return (sums / np.maximum(counts, 1))[flat_t].reshape(returns.shape)
+    weights = complete.reshape(-1).astype(np.float64)
+    sums = np.bincount(flat_t, weights=reward_to_go.reshape(-1) * weights)[flat_t].reshape(rewards.shape)
+    counts = np.bincount(flat_t, weights=weights)[flat_t].reshape(rewards.shape)
+    usable = complete & (counts >= 2)
+    baseline = np.where(usable, (sums - reward_to_go) / np.maximum(counts - 1, 1), 0.0)
+    return np.where(usable, reward_to_go - baseline, 0.0), reward_to_go
 
 
 class _LambdaReturnMixin:
@@ -205,10 +258,13 @@ class _LambdaReturnMixin:
 
         vf_lambda = self.gae_lambda if self.vf_lambda is None else self.vf_lambda
         if self.advantage_estimator == "no_value_function":
-            # Discounted reward-to-go with the batch-mean return at each timestep as baseline.
-            reward_to_go = discounted_reward_to_go(self.rewards, self.episode_starts, dones, self.gamma)
-            self.advantages = (reward_to_go - time_dependent_baseline(reward_to_go, self.timesteps)).astype(np.float32)
+            # Reward-to-go minus the leave-one-out mean at the same timestep, complete episodes only.
+            advantages, reward_to_go = no_value_function_advantages(
+                self.rewards, self.episode_starts, dones, self.timesteps, self.gamma
+            )
+            self.advantages = advantages.astype(np.float32)
             self.returns = reward_to_go.astype(np.float32)
+            self._check_outputs()
             return
         advantages = lambda_return_advantages(
             self.rewards, self.values, self.episode_starts, last, dones, self.gamma, self.gae_lambda
@@ -222,6 +278,10 @@ class _LambdaReturnMixin:
             )
         # TD(λ_v) target: V_old(s_t) + Σ (γλ_v)^l δ_t+l (§5 footnote); λ_v = 1 telescopes to Eq. 25's return.
         self.returns = (target_advantages + self.values).astype(np.float32)
+        self._check_outputs()
+
+    def _check_outputs(self) -> None:
+        check_rollout_outputs(self)  # type: ignore[arg-type]
 
 
 class LambdaReturnRolloutBuffer(_LambdaReturnMixin, RolloutBuffer):

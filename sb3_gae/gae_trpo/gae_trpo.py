@@ -595,7 +595,11 @@ class GAETRPO(OnPolicyAlgorithm):
 
         raw_advantages = data.advantages
         advantages = raw_advantages
-        if self.normalize_advantage:
+        if self.normalize_advantage and self.advantage_estimator == "no_value_function":
+            # leave-one-out advantages already sum to zero over the batch, and the masked samples (the episode cut
+            # at the rollout's end) must stay exactly 0: standardise the scale only
+            advantages = advantages / (advantages.std() + 1e-8)
+        elif self.normalize_advantage:
             advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
 
         k = self.sub_sampling_factor

@@ -9,6 +9,9 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
 from stable_baselines3.common.vec_env import VecNormalize
 
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import MlpExtractor
+
 from sb3_gae import GAETRPO
 from sb3_gae.common.fast_rollout import fast_path_supported
 
@@ -45,6 +48,19 @@ def run(fast, env_id, max_episode_steps, normalize=False, seed=0, n_envs=2, n_st
     recorder = Recorder()
     model.learn(2 * n_steps * n_envs, callback=recorder)  # two iterations: the second rollout uses the updated policy
     return model, recorder
+
+
+def assert_same_info(a, b, path="info"):
+    """Episode info dicts equal by value (arrays bitwise), except Monitor's wall-clock time ``episode["t"]``."""
+    assert sorted(a) == sorted(b), path
+    for key in a:
+        x, y = a[key], b[key]
+        if isinstance(x, dict):
+            assert_same_info(x, y, f"{path}[{key!r}]")
+        elif path.endswith("['episode']") and key == "t":
+            continue
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=f"{path}[{key!r}]")
 
 
 BUFFER_FIELDS = (
@@ -92,7 +108,9 @@ def test_fast_collector_matches_sb3_bitwise(env_id, max_episode_steps, normalize
             assert a["values"] is None and a["log_probs"] is None
         else:
             assert th.equal(a["values"], b["values"]) and th.equal(a["log_probs"], b["log_probs"])
-        assert [sorted(x) for x in a["infos"]] == [sorted(y) for y in b["infos"]]
+        assert len(a["infos"]) == len(b["infos"])
+        for x, y in zip(a["infos"], b["infos"], strict=True):
+            assert_same_info(x, y)
     assert fast.num_timesteps == slow.num_timesteps
     assert [e["r"] for e in fast.ep_info_buffer] == [e["r"] for e in slow.ep_info_buffer]
 
@@ -207,3 +225,60 @@ def test_batched_path_with_matrix_shaped_spaces():
     buffers = [model.rollout_buffer for model in models]
     for name in BUFFER_FIELDS:
         np.testing.assert_array_equal(getattr(buffers[0], name), getattr(buffers[1], name), err_msg=name)
+
+
+class _TripleActor(MlpExtractor):
+    def forward_actor(self, features):
+        return 3 * self.policy_net(features)
+
+
+class _ShiftedCritic(MlpExtractor):
+    def forward_critic(self, features):
+        return self.value_net(features) + 1
+
+
+def _with_extractor(extractor_class):
+    class Policy(ActorCriticPolicy):
+        def _build_mlp_extractor(self):
+            self.mlp_extractor = extractor_class(
+                self.features_dim, net_arch=self.net_arch, activation_fn=self.activation_fn, device=self.device
+            )
+
+    return Policy
+
+
+class _ScaledFeatures(ActorCriticPolicy):
+    def extract_features(self, obs, features_extractor=None):
+        features = super().extract_features(obs, features_extractor)
+        return tuple(2 * f for f in features) if isinstance(features, tuple) else 2 * features
+
+
+class _ShiftedDistribution(ActorCriticPolicy):
+    def _get_action_dist_from_latent(self, latent_pi):
+        return super()._get_action_dist_from_latent(latent_pi + 1)
+
+
+class _ShiftedValues(ActorCriticPolicy):
+    def predict_values(self, obs):
+        return super().predict_values(obs) + 1  # SB3 uses it for the timeout bootstrap and the last values
+
+
+@pytest.mark.parametrize(
+    "policy_class",
+    [_with_extractor(_TripleActor), _with_extractor(_ShiftedCritic), _ScaledFeatures, _ShiftedDistribution, _ShiftedValues],
+    ids=["forward_actor", "forward_critic", "extract_features", "_get_action_dist_from_latent", "predict_values"],
+)
+def test_overridden_forward_goes_through_sb3(policy_class):
+    """Issue 16: a policy whose forward pass is not SB3's own is collected by SB3's collector, not the fast one."""
+
+    def collected(fast):
+        venv = make_vec_env(lambda: gym.make("Pendulum-v1", max_episode_steps=30), n_envs=2, seed=0)
+        model = GAETRPO(policy_class, venv, n_steps=50, seed=0, fast_rollouts=fast)
+        model.learn(100)
+        return model
+
+    fast, slow = collected(True), collected(False)
+    assert not fast_path_supported(fast)
+    assert fast._curvature_models == (None, None)  # nor the hand curvature products
+    for name in BUFFER_FIELDS:
+        np.testing.assert_array_equal(getattr(fast.rollout_buffer, name), getattr(slow.rollout_buffer, name), err_msg=name)

@@ -50,6 +50,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_gae.common.buffers import LambdaReturnRolloutBuffer
+from sb3_gae.common.policy_shapes import is_standard_actor_critic, mlp_layers
 
 __all__ = ["collect_rollouts_fast", "fast_path_supported"]
 
@@ -89,21 +90,11 @@ class _Linear:
 
 
 def _layer_ops(module: nn.Module) -> list[Op] | None:
-    """The forward of an ``nn.Sequential`` of Linear / ReLU / Tanh / Identity as plain calls (None: unknown)."""
-    layers = list(module) if isinstance(module, nn.Sequential) else [module]
-    ops: list[Op] = []
-    for layer in layers:
-        if type(layer) is nn.Linear:
-            ops.append(_Linear(layer))
-        elif type(layer) is nn.ReLU and not layer.inplace:
-            ops.append(th.relu)
-        elif type(layer) is nn.Tanh:
-            ops.append(th.tanh)
-        elif type(layer) is nn.Identity:
-            continue
-        else:
-            return None
-    return ops
+    """The forward of a chain of :data:`~sb3_gae.common.policy_shapes.MLP_LAYERS` as plain calls (None: unknown)."""
+    layers = mlp_layers(module)
+    if layers is None:
+        return None
+    return [_Linear(layer) if isinstance(layer, nn.Linear) else th.relu if isinstance(layer, nn.ReLU) else th.tanh for layer in layers]
 
 
 def _chain(ops: Sequence[Op]) -> Op:
@@ -191,9 +182,13 @@ class _GaussianLogProb:
 
 
 def fast_path_supported(model: OnPolicyAlgorithm) -> bool:
-    """Whether :func:`collect_rollouts_fast` applies (else SB3's collector is used)."""
+    """
+    Whether :func:`collect_rollouts_fast` applies (else SB3's collector is used): a policy whose forward pass is
+    exactly SB3's (:func:`~sb3_gae.common.policy_shapes.is_standard_actor_critic`), without gSDE or a squashed
+    output.
+    """
     policy = model.policy
-    return type(policy).forward is ActorCriticPolicy.forward and not model.use_sde and not policy.squash_output
+    return is_standard_actor_critic(policy) and not model.use_sde and not policy.squash_output
 
 
 class _LeanPolicy:
@@ -218,7 +213,7 @@ class _LeanPolicy:
         self.critic = policy.mlp_extractor.value_net if critic_ops is None else _chain(critic_ops)
         self.value_head = policy.value_net if head_ops is None else _chain(head_ops)
         self.actor_ops, self.action_ops = actor_ops or [], action_ops or []
-        self.gaussian = isinstance(policy.action_dist, DiagGaussianDistribution)
+        self.gaussian = type(policy.action_dist) is DiagGaussianDistribution
         self._action_shape: tuple[int, ...] = tuple(policy.action_space.shape or ())
         self._std: th.Tensor | None = None
         # the batched path: a flat Box observation (float dtype, as the buffer stores float32), a Gaussian

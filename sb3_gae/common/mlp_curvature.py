@@ -23,6 +23,8 @@ from collections.abc import Callable, Sequence
 import torch as th
 from torch import nn
 
+from sb3_gae.common.policy_shapes import mlp_layers
+
 __all__ = ["MLPCurvature", "gaussian_fisher_product_fn", "mlp_gauss_newton_product_fn"]
 
 
@@ -44,15 +46,8 @@ class MLPCurvature:
 
     @classmethod
     def of(cls, *modules: nn.Module) -> MLPCurvature | None:
-        """The chain made of ``modules`` (each a layer or an ``nn.Sequential`` of layers), or None if unsupported."""
-        layers: list[nn.Module] = []
-        for module in modules:
-            for layer in module if isinstance(module, nn.Sequential) else [module]:
-                if type(layer) is nn.Identity:
-                    continue
-                if type(layer) not in (nn.Linear, nn.ReLU, nn.Tanh) or getattr(layer, "inplace", False):
-                    return None
-                layers.append(layer)
+        """The chain made of ``modules`` (:func:`~sb3_gae.common.policy_shapes.mlp_layers`), or None if unsupported."""
+        layers = mlp_layers(*modules)
         if not layers or not isinstance(layers[0], nn.Linear):
             return None
         return cls(layers)

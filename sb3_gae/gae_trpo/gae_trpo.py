@@ -14,7 +14,6 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList, Conve
 from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution, kl_divergence
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
-from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutBufferSamples, Schedule
 from stable_baselines3.common.utils import explained_variance
 from stable_baselines3.common.vec_env import VecEnv
@@ -29,6 +28,7 @@ from sb3_gae.common.buffers import (
 from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_supported
 from sb3_gae.common.mlp_curvature import MLPCurvature, gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
 from sb3_gae.common.nan_guard import NonFiniteGuard
+from sb3_gae.common.policy_shapes import is_standard_actor_critic
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
@@ -87,12 +87,13 @@ def _every_kth(observations: th.Tensor | dict[str, th.Tensor], k: int) -> th.Ten
 def hand_curvature_models(policy: ActorCriticPolicy) -> tuple[MLPCurvature | None, MLPCurvature | None]:
     """
     The actor's and the critic's MLPs for :mod:`sb3_gae.common.mlp_curvature` (None where the policy has
-    another shape: a non-Gaussian or squashed distribution, gSDE, a custom ``mlp_extractor``).
+    another shape: a non-Gaussian or squashed distribution, gSDE, a forward pass that is not SB3's own, see
+    :func:`sb3_gae.common.policy_shapes.is_standard_actor_critic`).
     """
-    if type(policy.mlp_extractor) is not MlpExtractor:
+    if not is_standard_actor_critic(policy):
         return None, None
     actor = None
-    if type(policy.action_dist) is DiagGaussianDistribution and not policy.squash_output:
+    if type(policy.action_dist) is DiagGaussianDistribution and not policy.squash_output and not policy.use_sde:
         actor = MLPCurvature.of(policy.mlp_extractor.policy_net, policy.action_net)
     return actor, MLPCurvature.of(policy.mlp_extractor.value_net, policy.value_net)
 

@@ -35,6 +35,12 @@ TRPO_KWARGS = {
 }
 
 
+def v_old_of(model, obs):
+    """V_φold(s) at the current parameters (what the rollout stored, for a fresh batch)."""
+    with th.no_grad():
+        return model.policy.predict_values(obs).flatten()
+
+
 def logged_keys(model, tmp_path, name):
     model.set_logger(configure(str(tmp_path / name), ["csv"]))
     model.learn(128)
@@ -91,9 +97,9 @@ def test_each_critic_lowers_its_loss(vf_optimizer, kwargs):
     model, obs, targets = fixed_batch_model(vf_optimizer=vf_optimizer, **kwargs)
     actor_before = [p.detach().clone() for p in model._actor_params]
     if vf_optimizer == "trust_region":
-        result, sigma2 = model._value_step(obs, targets)
+        result, sigma2 = model._value_step(obs, targets, v_old_of(model, obs))
     else:
-        result, sigma2 = model._regression_value_step(obs, targets)
+        result, sigma2 = model._regression_value_step(obs, targets, v_old_of(model, obs))
     loss_after = -result.objective_after
     assert loss_after < sigma2  # σ² is the loss before the step
     assert all(th.equal(a, b) for a, b in zip(model._actor_params, actor_before, strict=True))

@@ -18,6 +18,12 @@ from sb3_gae.common.trust_region import (
 from sb3_gae.gae_trpo.gae_trpo import per_state_kl
 
 
+def v_old_of(model, obs):
+    """V_φold(s) at the current parameters (what the rollout stored, for a fresh batch)."""
+    with th.no_grad():
+        return model.policy.predict_values(obs).flatten()
+
+
 def random_spd(n: int, seed: int) -> th.Tensor:
     gen = th.Generator().manual_seed(seed)
     m = th.randn(n, n, generator=gen, dtype=th.float64)
@@ -148,7 +154,7 @@ def test_critic_step_lowers_loss_and_keeps_constraint(curvature_sub_sampling_fac
     actor_before = [p.detach().clone() for p in model._actor_params]
     with th.no_grad():
         v_old = model.policy.predict_values(obs).flatten()
-    result, sigma2 = model._value_step(obs, targets)
+    result, sigma2 = model._value_step(obs, targets, v_old_of(model, obs))
     assert result.accepted
     with th.no_grad():
         v_new = model.policy.predict_values(obs).flatten()
@@ -166,11 +172,11 @@ def test_critic_step_lowers_loss_and_keeps_constraint(curvature_sub_sampling_fac
 def test_critic_step_with_huge_trust_region_reaches_least_squares():
     # V linear in its parameters: no hidden layer, V(s) = w·s + b
     model, data = model_with_batch(
-        vf_target_kl=1e8, vf_cg_damping=0.0, vf_cg_max_steps=50, policy_kwargs={"net_arch": {"pi": [8], "vf": []}}
+        vf_target_kl=1.0, vf_cg_damping=0.0, vf_cg_max_steps=50, policy_kwargs={"net_arch": {"pi": [8], "vf": []}}
     )
     obs = data.observations
     targets = (data.returns * 2.0 - 0.5) + 3.0 * obs[:, 0]
-    result, _ = model._value_step(obs, targets)
+    result, _ = model._value_step(obs, targets, v_old_of(model, obs))
     assert result.accepted
     assert result.step_fraction == 1.0  # the full (Newton-capped) step, no backtracking
     design = th.cat([obs, th.ones(obs.shape[0], 1)], dim=1).double()
@@ -184,7 +190,7 @@ def test_critic_step_with_zero_sigma_is_skipped():
     with th.no_grad():
         targets = model.policy.predict_values(data.observations).flatten()
     before = [p.detach().clone() for p in model.policy.parameters()]
-    result, sigma2 = model._value_step(data.observations, targets)
+    result, sigma2 = model._value_step(data.observations, targets, v_old_of(model, data.observations))
     assert not result.accepted and result.reason == "sigma2_zero" and sigma2 == 0.0
     assert all(th.equal(a, b) for a, b in zip(model.policy.parameters(), before, strict=True))
 

@@ -16,6 +16,7 @@ that finds nothing) restores the parameters bit for bit and says why.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import math
 from dataclasses import dataclass
 
 import torch as th
@@ -166,8 +167,19 @@ class TrustRegionResult:
     Outcome of one :func:`trust_region_step`.
 
     :param accepted: whether the parameters moved
-    :param reason: ``"accepted"``, ``"zero_gradient"``, ``"non_positive_curvature"``, ``"non_finite"`` or
-        ``"line_search_failed"``
+    :param reason: why; :func:`trust_region_step` returns
+
+        - ``"accepted"``: the line search found a point that improves f within the trust region;
+        - ``"zero_gradient"``: the gradient of f is exactly zero, there is no direction to move in;
+        - ``"non_positive_curvature"``: CG met a direction with ``pᵀHp <= 0`` (or ``sᵀHs <= 0``);
+        - ``"non_finite"``: the CG direction or ``sᵀHs`` is NaN or infinite;
+        - ``"line_search_failed"``: no point of the search both improved f and kept c <= eps;
+        - ``"line_search_non_finite"``: the same, and at least one trial point gave a NaN or infinite f or c;
+        - ``"line_search_error"``: f or c raised at a trial point (the exception is in ``detail``).
+
+        ``GAETRPO``'s value step adds ``"sigma2_zero"`` (σ² of Eq. 26 is zero: the targets are fitted already, no
+        step is taken), and its regression critics report ``"adam"`` or ``"lbfgs"`` (accepted, no trust region).
+        On every rejection the parameters are bit-identical to what they were before the call.
     :param objective_before: f at the starting point
     :param objective_after: f at the returned point (equal to ``objective_before`` when rejected)
     :param constraint: c at the returned point (0 when rejected)
@@ -176,6 +188,7 @@ class TrustRegionResult:
     :param cg_residual: residual norm of the CG solve
     :param cg_iterations: number of CG products
     :param quadratic_constraint: 1/2 s^T H s of the full, scaled step (eps, unless capped by the objective's curvature)
+    :param detail: for ``"line_search_error"``, the exception's type and message
     """
 
     accepted: bool
@@ -188,6 +201,7 @@ class TrustRegionResult:
     cg_residual: float
     cg_iterations: int
     quadratic_constraint: float
+    detail: str = ""
 
 
 def _set_flat(parameters: Sequence[nn.Parameter], flat: th.Tensor) -> None:
@@ -274,28 +288,46 @@ def trust_region_step(
 
     original = [param.detach().clone() for param in parameters]
     flat_original = th.cat([p.reshape(-1) for p in original])
+
+    def restore() -> None:
+        with th.no_grad():
+            for param, value in zip(parameters, original, strict=True):
+                param.copy_(value)
+
     fraction = 1.0
-    with th.no_grad():
-        for k in range(line_search_max_iter):
-            _set_flat(parameters, flat_original + fraction * full_step)
-            objective = float(objective_fn())
-            constraint = float(constraint_fn())
-            finite = objective == objective and constraint == constraint and abs(objective) != float("inf")
-            if finite and constraint <= max_constraint and objective > objective_before:
-                return TrustRegionResult(
-                    accepted=True,
-                    reason="accepted",
-                    objective_before=objective_before,
-                    objective_after=objective,
-                    constraint=constraint,
-                    line_search_steps=k + 1,
-                    step_fraction=fraction,
-                    cg_residual=cg.residual_norm,
-                    cg_iterations=cg.iterations,
-                    quadratic_constraint=0.5 * beta**2 * s_h_s,
-                )
-            fraction *= line_search_shrinking_factor
-        # Nothing acceptable: put every parameter back exactly as it was.
-        for param, value in zip(parameters, original, strict=True):
-            param.copy_(value)
-    return rejected("line_search_failed", steps=line_search_max_iter, quad=0.5 * beta**2 * s_h_s)
+    non_finite = False
+    k = 0
+    try:
+        with th.no_grad():
+            for k in range(line_search_max_iter):
+                _set_flat(parameters, flat_original + fraction * full_step)
+                objective = float(objective_fn())
+                constraint = float(constraint_fn())
+                if not (math.isfinite(objective) and math.isfinite(constraint)):
+                    non_finite = True  # a shorter step may still be fine: keep backtracking
+                elif constraint <= max_constraint and objective > objective_before:
+                    return TrustRegionResult(
+                        accepted=True,
+                        reason="accepted",
+                        objective_before=objective_before,
+                        objective_after=objective,
+                        constraint=constraint,
+                        line_search_steps=k + 1,
+                        step_fraction=fraction,
+                        cg_residual=cg.residual_norm,
+                        cg_iterations=cg.iterations,
+                        quadratic_constraint=0.5 * beta**2 * s_h_s,
+                    )
+                fraction *= line_search_shrinking_factor
+    except Exception as error:  # e.g. a distribution refusing NaN parameters at a trial point
+        restore()
+        result = rejected("line_search_error", steps=k + 1, quad=0.5 * beta**2 * s_h_s)
+        result.detail = f"{type(error).__name__}: {error}"
+        return result
+    except BaseException:  # KeyboardInterrupt and the like: leave the network as it was, then let it through
+        restore()
+        raise
+    # Nothing acceptable: put every parameter back exactly as it was.
+    restore()
+    reason = "line_search_non_finite" if non_finite else "line_search_failed"
+    return rejected(reason, steps=line_search_max_iter, quad=0.5 * beta**2 * s_h_s)

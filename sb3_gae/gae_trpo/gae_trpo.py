@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 import copy
-import numbers
 import warnings
 from collections.abc import Callable
 from typing import Any, ClassVar, TypeVar
@@ -9,7 +8,7 @@ from typing import Any, ClassVar, TypeVar
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution, kl_divergence
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
@@ -23,12 +22,15 @@ from sb3_gae.common.buffers import (
     ADVANTAGE_ESTIMATORS,
     LambdaReturnDictRolloutBuffer,
     LambdaReturnRolloutBuffer,
+    NonFiniteError,
     _LambdaReturnMixin,
+    check_rollout_outputs,
 )
 from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_supported
 from sb3_gae.common.mlp_curvature import MLPCurvature, gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
 from sb3_gae.common.nan_guard import NonFiniteGuard
 from sb3_gae.common.policy_shapes import is_standard_actor_critic
+from sb3_gae.common.validation import check_bool, check_net_arch, check_observation_space, check_range
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
@@ -42,27 +44,15 @@ SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
 
 VF_OPTIMIZERS = ("trust_region", "adam", "lbfgs")
 
+# Upper bound of both trust regions (δ and ε): a mean KL of one nat per state is far past any step TRPO takes
+MAX_TRUST_REGION = 1.0
+
 # Paper §6.2: two hidden layers of 50 ReLU units, no parameter shared between policy and value function.
 PAPER_POLICY_KWARGS: dict[str, Any] = {
     "net_arch": {"pi": [50, 50], "vf": [50, 50]},
     "activation_fn": nn.ReLU,
     "share_features_extractor": False,
 }
-
-
-def _check_range(
-    name: str, value: Any, low: float, high: float, low_open: bool = False, high_open: bool = False, integer: bool = False
-) -> None:
-    """Raise a ValueError naming ``name`` and its allowed range if ``value`` lies outside it."""
-    kind = numbers.Integral if integer else numbers.Real
-    ok = isinstance(value, kind) and not isinstance(value, bool) and np.isfinite(float(value))
-    if ok:
-        ok = (value > low if low_open else value >= low) and (value < high if high_open else value <= high)
-    if not ok:
-        left = "(" if low_open else "["
-        right = ")" if high_open else "]"
-        what = "an integer" if integer else "a number"
-        raise ValueError(f"{name} must be {what} in {left}{low}, {high}{right}, got {value!r}")
 
 
 def per_state_kl(old: Distribution, new: Distribution) -> th.Tensor:
@@ -76,6 +66,18 @@ def per_state_kl(old: Distribution, new: Distribution) -> th.Tensor:
     """
     kl = kl_divergence(old, new)
     return kl.sum(dim=-1) if kl.dim() > 1 else kl
+
+
+def _sigma2(values_old: th.Tensor, targets: th.Tensor) -> float:
+    """σ² of Eq. 26, (1/N) Σ (V_φold(s_n) − V̂_n)², in float64; an error if it does not fit float32's range."""
+    with th.no_grad():
+        sigma2 = float(th.mean((values_old.double() - targets.double()) ** 2))
+    if not sigma2 <= float(th.finfo(th.float32).max):
+        raise NonFiniteError(
+            f"σ² of the value step is {sigma2!r}: the value targets are too large for float32 "
+            "(rescale the rewards, e.g. with VecNormalize). Training stopped before the value step."
+        )
+    return sigma2
 
 
 def _every_kth(observations: th.Tensor | dict[str, th.Tensor], k: int) -> th.Tensor | dict[str, th.Tensor]:
@@ -200,6 +202,9 @@ class GAETRPO(OnPolicyAlgorithm):
     :param fast_rollouts: Collect rollouts with :func:`sb3_gae.common.fast_rollout.collect_rollouts_fast`, SB3's
         collector without its per-step Python scaffolding (bitwise the same buffer, same callback hooks); it
         falls back to SB3's collector for gSDE, squashed outputs and custom policy forwards
+    :param hand_curvature: Compute the Fisher- and Gauss–Newton-vector products of MLP policies by hand
+        (:mod:`sb3_gae.common.mlp_curvature`: a few matrix products, no graph); False uses autograd's double
+        backward, the same matrices up to rounding. Policies of another shape always use autograd
     :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
     :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE (-1: once per rollout)
     :param rollout_buffer_class: Rollout buffer class; default :class:`LambdaReturnRolloutBuffer`
@@ -248,6 +253,7 @@ class GAETRPO(OnPolicyAlgorithm):
         curvature_sub_sampling_factor: int = 1,
         advantage_estimator: str = "gae",
         fast_rollouts: bool = True,
+        hand_curvature: bool = True,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
@@ -261,13 +267,6 @@ class GAETRPO(OnPolicyAlgorithm):
         monitor_wrapper: bool = True,
         _init_setup_model: bool = True,
     ):
-        _check_range("n_steps", n_steps, 1, np.inf, integer=True)
-        _check_range("gamma", gamma, 0.0, 1.0, low_open=True)
-        _check_range("gae_lambda", gae_lambda, 0.0, 1.0)
-        _check_range("vf_lambda", vf_lambda, 0.0, 1.0)
-        _check_range("target_kl", target_kl, 0.0, np.inf, low_open=True, high_open=True)
-        if vf_optimizer not in VF_OPTIMIZERS:
-            raise ValueError(f"vf_optimizer must be one of {VF_OPTIMIZERS}, got {vf_optimizer!r}")
         trust_region_only = {"vf_target_kl": vf_target_kl, "vf_cg_max_steps": vf_cg_max_steps, "vf_cg_damping": vf_cg_damping}
         if vf_optimizer != "trust_region":
             given = [name for name, value in trust_region_only.items() if value is not None]
@@ -289,28 +288,6 @@ class GAETRPO(OnPolicyAlgorithm):
         vf_cg_damping = 1e-3 if vf_cg_damping is None else vf_cg_damping
         batch_size = 128 if batch_size is None else batch_size
         n_critic_updates = 10 if n_critic_updates is None else n_critic_updates
-        _check_range("vf_target_kl", vf_target_kl, 0.0, np.inf, low_open=True, high_open=True)
-        _check_range("cg_max_steps", cg_max_steps, 1, np.inf, integer=True)
-        _check_range("vf_cg_max_steps", vf_cg_max_steps, 1, np.inf, integer=True)
-        _check_range("batch_size", batch_size, 1, np.inf, integer=True)
-        _check_range("n_critic_updates", n_critic_updates, 1, np.inf, integer=True)
-        _check_range("vf_lbfgs_max_iter", vf_lbfgs_max_iter, 1, np.inf, integer=True)
-        _check_range("sub_sampling_factor", sub_sampling_factor, 1, np.inf, integer=True)
-        _check_range("curvature_sub_sampling_factor", curvature_sub_sampling_factor, 1, np.inf, integer=True)
-        _check_range("cg_damping", cg_damping, 0.0, np.inf, high_open=True)
-        _check_range("vf_cg_damping", vf_cg_damping, 0.0, np.inf, high_open=True)
-        _check_range("line_search_shrinking_factor", line_search_shrinking_factor, 0.0, 1.0, low_open=True, high_open=True)
-        _check_range("line_search_max_iter", line_search_max_iter, 1, np.inf, integer=True)
-        if advantage_estimator not in ADVANTAGE_ESTIMATORS:
-            raise ValueError(f"advantage_estimator must be one of {ADVANTAGE_ESTIMATORS}, got {advantage_estimator!r}")
-        custom_buffer = rollout_buffer_class is not None and not issubclass(rollout_buffer_class, _LambdaReturnMixin)
-        if custom_buffer and (vf_lambda != gae_lambda or advantage_estimator != "gae"):
-            assert rollout_buffer_class is not None
-            raise ValueError(
-                f"rollout_buffer_class={rollout_buffer_class.__name__} computes value targets with λ_v = gae_lambda "
-                "and only the GAE estimator; pass a LambdaReturnRolloutBuffer subclass to use "
-                f"vf_lambda={vf_lambda} / advantage_estimator={advantage_estimator!r}"
-            )
         policy_kwargs = {**PAPER_POLICY_KWARGS, **(policy_kwargs or {})}
 
         super().__init__(
@@ -355,33 +332,101 @@ class GAETRPO(OnPolicyAlgorithm):
         self.normalize_advantage = normalize_advantage
         self.advantage_estimator = advantage_estimator
         self.fast_rollouts = fast_rollouts
-        # curvature products by hand for MLP policies (sb3_gae.common.mlp_curvature); False: autograd's
-        # double backward, the same matrices up to rounding
-        self.hand_curvature = True
+        self.hand_curvature = hand_curvature
         self.policy_step_failures = 0
         self.vf_step_failures = 0
 
-        if self.env is not None and normalize_advantage and self.env.num_envs * n_steps < 2:
-            raise ValueError(
-                f"n_steps * n_envs must be at least 2 to normalize the advantages, got n_steps={n_steps}, "
-                f"n_envs={self.env.num_envs}"
-            )
         if _init_setup_model:
             self._setup_model()
 
+    def _validate(self) -> None:
+        """
+        Check every hyperparameter, with a ValueError naming it and its range. Construction and ``load`` (with its
+        keyword overrides) both pass through here, from :meth:`_setup_model`.
+        """
+        check_range("n_steps", self.n_steps, 1, np.inf, integer=True)
+        check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
+        check_range("gae_lambda", self.gae_lambda, 0.0, 1.0)
+        check_range("vf_lambda", self.vf_lambda, 0.0, 1.0)
+        check_range("target_kl", self.target_kl, 0.0, MAX_TRUST_REGION, low_open=True)
+        check_range("vf_target_kl", self.vf_target_kl, 0.0, MAX_TRUST_REGION, low_open=True)
+        if self.vf_optimizer not in VF_OPTIMIZERS:
+            raise ValueError(f"vf_optimizer must be one of {VF_OPTIMIZERS}, got {self.vf_optimizer!r}")
+        if self.advantage_estimator not in ADVANTAGE_ESTIMATORS:
+            raise ValueError(f"advantage_estimator must be one of {ADVANTAGE_ESTIMATORS}, got {self.advantage_estimator!r}")
+        for name in ("cg_max_steps", "vf_cg_max_steps", "batch_size", "n_critic_updates", "vf_lbfgs_max_iter"):
+            check_range(name, getattr(self, name), 1, np.inf, integer=True)
+        check_range("line_search_max_iter", self.line_search_max_iter, 1, np.inf, integer=True)
+        check_range("cg_damping", self.cg_damping, 0.0, np.inf, high_open=True)
+        check_range("vf_cg_damping", self.vf_cg_damping, 0.0, np.inf, high_open=True)
+        check_range("line_search_shrinking_factor", self.line_search_shrinking_factor, 0.0, 1.0, low_open=True, high_open=True)
+        check_range("stats_window_size", self._stats_window_size, 1, np.inf, integer=True)
+        for name in ("normalize_advantage", "fast_rollouts", "hand_curvature", "use_sde"):
+            check_bool(name, getattr(self, name))
+        batch = self.n_steps * self.n_envs
+        check_range("sub_sampling_factor", self.sub_sampling_factor, 1, batch, integer=True)
+        check_range(
+            "curvature_sub_sampling_factor", self.curvature_sub_sampling_factor, 1, batch // self.sub_sampling_factor, integer=True
+        )
+        if self.normalize_advantage and batch < 2:
+            raise ValueError(
+                f"n_steps * n_envs must be at least 2 to normalize the advantages, got n_steps={self.n_steps}, "
+                f"n_envs={self.n_envs}"
+            )
+        check_net_arch(self.policy_kwargs.get("net_arch"))
+        check_observation_space(self.observation_space)
+        self._validate_buffer()
+
+    def _validate_buffer(self) -> None:
+        """The rollout buffer's class and keyword arguments against the model's own λ_v and estimator."""
+        owned = {"vf_lambda": self.vf_lambda, "advantage_estimator": self.advantage_estimator}
+        for key in ("gamma", "gae_lambda", "n_envs", "device", "buffer_size"):
+            if key in self.rollout_buffer_kwargs:
+                raise ValueError(f"rollout_buffer_kwargs[{key!r}] is set by the model: pass {key} to GAETRPO instead")
+        for key, value in owned.items():
+            if key in self.rollout_buffer_kwargs and self.rollout_buffer_kwargs[key] != value:
+                raise ValueError(
+                    f"rollout_buffer_kwargs[{key!r}]={self.rollout_buffer_kwargs[key]!r} conflicts with the model's "
+                    f"{key}={value!r}: pass {key} to GAETRPO only"
+                )
+        if self.rollout_buffer_class in (RolloutBuffer, DictRolloutBuffer):
+            twin = LambdaReturnDictRolloutBuffer if self.rollout_buffer_class is DictRolloutBuffer else LambdaReturnRolloutBuffer
+            warnings.warn(
+                f"GAETRPO replaces SB3's {self.rollout_buffer_class.__name__} (from sb3-contrib's TRPO, or given) by its "
+                f"λ-return twin {twin.__name__}, so that the value targets use vf_lambda={self.vf_lambda} and the rollout "
+                "is checked for NaN",
+                stacklevel=3,
+            )
+            self.rollout_buffer_class = twin
+        buffer_class = self.rollout_buffer_class
+        foreign = buffer_class is not None and not issubclass(buffer_class, _LambdaReturnMixin)
+        if foreign and (self.vf_lambda != self.gae_lambda or self.advantage_estimator != "gae"):
+            assert buffer_class is not None
+            raise ValueError(
+                f"rollout_buffer_class={buffer_class.__name__} computes value targets with λ_v = gae_lambda "
+                "and only the GAE estimator; pass a LambdaReturnRolloutBuffer subclass to use "
+                f"vf_lambda={self.vf_lambda} / advantage_estimator={self.advantage_estimator!r}"
+            )
+
     def _setup_model(self) -> None:
+        self._validate()
         if self.rollout_buffer_class is None:
             if isinstance(self.observation_space, spaces.Dict):
                 self.rollout_buffer_class = LambdaReturnDictRolloutBuffer
             else:
                 self.rollout_buffer_class = LambdaReturnRolloutBuffer
+        user_kwargs = self.rollout_buffer_kwargs
         if issubclass(self.rollout_buffer_class, _LambdaReturnMixin):
+            # given to the buffer, not stored: the model's own vf_lambda / advantage_estimator stay the one source
             self.rollout_buffer_kwargs = {
+                **user_kwargs,
                 "vf_lambda": self.vf_lambda,
                 "advantage_estimator": self.advantage_estimator,
-                **self.rollout_buffer_kwargs,
             }
-        super()._setup_model()
+        try:
+            super()._setup_model()
+        finally:
+            self.rollout_buffer_kwargs = user_kwargs
         self._split_policy()
         if self.advantage_estimator == "no_value_function":
             # No value function: V ≡ 0 exactly (so the timeout bootstrap adds nothing) and never trained.
@@ -481,21 +526,24 @@ class GAETRPO(OnPolicyAlgorithm):
 
     # ------------------------------------------------------------------ value step (§5, Eq. 26)
     def _value_step(
-        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor
+        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor
     ) -> tuple[TrustRegionResult, float]:
         params = self._critic_params
+        sigma2 = _sigma2(values_old, targets)
         with th.no_grad():
-            values_old = self.policy.predict_values(observations).flatten()
-            sigma2 = float(th.mean((values_old - targets) ** 2))
-            loss_before = sigma2  # the loss at φ_old is σ² itself (mean squared error)
-        if not sigma2 > 1e-12 * max(1.0, float(th.mean(targets**2))):
+            # the loss where the step starts: σ² itself unless a shared features extractor moved with the policy
+            values_now = self.policy.predict_values(observations).flatten()
+            loss_before = float(th.mean((values_now.double() - targets.double()) ** 2))
+        if not sigma2 > 1e-12 * max(1.0, float(th.mean(targets.double() ** 2))):
             return (
                 TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan")),
                 sigma2,
             )
 
-        def negative_loss() -> th.Tensor:
-            return -th.mean((self.policy.predict_values(observations).flatten() - targets) ** 2)
+        targets64 = targets.double()
+
+        def negative_loss() -> th.Tensor:  # in float64, as loss_before
+            return -th.mean((self.policy.predict_values(observations).flatten().double() - targets64) ** 2)
 
         def constraint() -> th.Tensor:
             values = self.policy.predict_values(observations).flatten()
@@ -529,14 +577,12 @@ class GAETRPO(OnPolicyAlgorithm):
         return result, sigma2
 
     def _regression_value_step(
-        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor
+        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor
     ) -> tuple[TrustRegionResult, float]:
         """The usual critics: Adam minibatch regression (sb3-contrib TRPO) or full-batch L-BFGS, no trust region."""
         params = self._critic_params
         actor_ids = {id(p) for p in self._actor_params}
-        with th.no_grad():
-            values_old = self.policy.predict_values(observations).flatten()
-            sigma2 = float(th.mean((values_old - targets) ** 2))
+        sigma2 = _sigma2(values_old, targets)
 
         def loss_fn() -> th.Tensor:
             return th.mean((self.policy.predict_values(observations).flatten() - targets) ** 2)
@@ -589,6 +635,7 @@ class GAETRPO(OnPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         buffer = self.rollout_buffer
+        check_rollout_outputs(buffer)  # any buffer class: rewards, advantages and targets finite in float32
         data: RolloutBufferSamples = next(buffer.get(batch_size=None))  # type: ignore[assignment]
         actions = data.actions
         if isinstance(self.action_space, spaces.Discrete):
@@ -618,10 +665,13 @@ class GAETRPO(OnPolicyAlgorithm):
             value_result, sigma2 = None, float("nan")
             explained_var_after = explained_var
         else:
+            # V_φold and σ² of Eq. 26 from the rollout, before either step: with a shared features extractor the
+            # policy step has already moved V
+            values_old = data.old_values.flatten()
             if self.vf_optimizer == "trust_region":
-                value_result, sigma2 = self._value_step(data.observations, data.returns)
+                value_result, sigma2 = self._value_step(data.observations, data.returns, values_old)
             else:
-                value_result, sigma2 = self._regression_value_step(data.observations, data.returns)
+                value_result, sigma2 = self._regression_value_step(data.observations, data.returns, values_old)
             if not value_result.accepted:
                 self.vf_step_failures += 1
                 self._log_failure("value", value_result)
@@ -662,7 +712,8 @@ class GAETRPO(OnPolicyAlgorithm):
             f"train/{'policy' if which == 'policy' else 'vf'}_step_status", result.reason, exclude="tensorboard"
         )
         if self.verbose >= 1:
-            print(f"GAETRPO: {which} step rejected ({result.reason}); {which} parameters left unchanged")
+            detail = f": {result.detail}" if result.detail else ""
+            print(f"GAETRPO: {which} step rejected ({result.reason}{detail}); {which} parameters left unchanged")
 
     def _init_callback(self, callback: MaybeCallback, progress_bar: bool = False) -> BaseCallback:
         if isinstance(callback, list):

@@ -102,9 +102,9 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[s
         kwargs["fast_rollouts"] = False
     if algo.startswith("GAETRPO") and args.curvature_sub_sampling > 1:
         kwargs["curvature_sub_sampling_factor"] = args.curvature_sub_sampling
-    model = ALGOS[algo]("MlpPolicy", env, **kwargs)
     if algo == "GAETRPO-autograd":
-        model.hand_curvature = False
+        kwargs["hand_curvature"] = False
+    model = ALGOS[algo]("MlpPolicy", env, **kwargs)
     model.learn(n_steps * n_envs)  # warm-up iteration (not timed)
     totals = timed(model)
     total = n_steps * n_envs * args.iterations

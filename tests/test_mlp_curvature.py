@@ -105,8 +105,7 @@ def test_training_with_hand_products_follows_autograd():
     """One iteration from the same seed (the same batch): the same policy and critic steps up to float32 rounding."""
     vectors = []
     for hand in (True, False):
-        model = _model()
-        model.hand_curvature = hand
+        model = _model(hand_curvature=hand)
         model.learn(64)
         vectors.append(th.nn.utils.parameters_to_vector(model.policy.parameters()).detach().numpy())
     start = th.nn.utils.parameters_to_vector(_model().policy.parameters()).detach().numpy()

@@ -435,16 +435,55 @@ def test_bad_arguments():
 
 
 # ---------------------------------------------------------------------------------------------- callback and CLI
+def _gae_loop(rewards, values, starts, last_values, dones, gamma, lam):
+    """Eq. 16 by a plain double loop (one env): Â_t = Σ_l (γλ)^l δ_t+l, the sums stopped at an episode's end."""
+    n = len(rewards)
+    ended = np.append(starts[1:], dones)  # step t ended its episode
+    next_v = np.append(values[1:], last_values)
+    deltas = [rewards[t] + gamma * next_v[t] * (1 - ended[t]) - values[t] for t in range(n)]
+    out = np.zeros(n)
+    for t in range(n):
+        for u in range(t, n):
+            out[t] += (gamma * lam) ** (u - t) * deltas[u]
+            if ended[u]:
+                break
+    return out
+
+
 def test_callback_logs_advantage_statistics(tmp_path):
+    class Snapshot(diag.GAEDiagnosticsCallback):
+        def _on_rollout_end(self):
+            super()._on_rollout_end()
+            buffer = self.model.rollout_buffer
+            self.snapshot = {
+                name: np.array(getattr(buffer, name)[:, 0], dtype=np.float64)
+                for name in ("rewards", "values", "episode_starts", "advantages")
+            }
+            self.snapshot["last_values"] = float(self.locals["values"].flatten()[0])
+            self.snapshot["dones"] = float(self.locals["dones"][0])
+
     model = GAETRPO("MlpPolicy", "CartPole-v1", n_steps=64, gae_lambda=0.9, seed=0)
     model.set_logger(configure(str(tmp_path), ["csv"]))
-    callback = diag.GAEDiagnosticsCallback(every_n_iterations=2, lambdas=(0.0, 0.9, 1.0))
+    callback = Snapshot(every_n_iterations=2, lambdas=(0.0, 0.9, 1.0))
     model.learn(64 * 3, callback=callback)
-    stats = callback.last_stats
-    assert stats["adv_corr_lam0.9"] == pytest.approx(1.0, abs=1e-5)  # the λ in use
+    stats, snap = callback.last_stats, callback.snapshot
+    # independent answers from the same batch: the λ grid by a plain loop, compared with the advantages in use
+    grid = {
+        lam: _gae_loop(
+            snap["rewards"], snap["values"], snap["episode_starts"], snap["last_values"], snap["dones"], model.gamma, lam
+        )
+        for lam in (0.0, 0.9, 1.0)
+    }
+    current = snap["advantages"]
+    np.testing.assert_allclose(grid[0.9], current, atol=1e-4)  # the buffer's λ = 0.9, recomputed
+    for lam, adv in grid.items():
+        assert stats[f"adv_std_lam{lam:g}"] == pytest.approx(adv.std(), rel=1e-4)
+        assert stats[f"adv_mean_lam{lam:g}"] == pytest.approx(adv.mean(), rel=1e-4, abs=1e-5)
+        assert stats[f"adv_corr_lam{lam:g}"] == pytest.approx(np.corrcoef(adv, current)[0, 1], abs=1e-5)
+    assert stats["adv_spread"] == pytest.approx(np.stack(list(grid.values())).std(axis=0).mean(), rel=1e-4)
+    assert stats["adv_corr_lam0"] < 0.99  # λ = 0 is a different estimator on this batch
     assert stats["grad_cos_lam0.9"] == pytest.approx(1.0, abs=1e-4)
     assert stats["grad_norm_ratio_lam0.9"] == pytest.approx(1.0, abs=1e-4)
-    assert stats["adv_corr_lam0"] < 1.0 and stats["adv_spread"] > 0
     with open(tmp_path / "progress.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert "diagnostics/adv_std_lam0" in rows[0] and "diagnostics/grad_cos_lam1" in rows[0]

@@ -2,6 +2,7 @@
 
 import copy
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -50,12 +51,24 @@ def _model(activation="tanh", env="Pendulum-v1", **kwargs):
     return GAETRPO("MlpPolicy", env, n_steps=64, seed=0, policy_kwargs=policy_kwargs, **kwargs)
 
 
+class _Box3Env(gym.Env):
+    observation_space = gym.spaces.Box(-1, 1, (3,))
+    action_space = gym.spaces.Box(-1, 1, (3,))
+
+    def reset(self, *, seed=None, options=None):
+        return np.zeros(3, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(3, np.float32), 0.0, False, False, {}
+
+
 @pytest.mark.parametrize("activation", ["tanh", "relu"])
-def test_gaussian_fisher_product_is_the_kl_hessian(activation):
-    model = _model(activation)
+@pytest.mark.parametrize("log_std", [[-0.3], [-0.6, 0.0, 0.5]], ids=["1-D", "3-D"])
+def test_gaussian_fisher_product_is_the_kl_hessian(activation, log_std):
+    model = _model(activation, env="Pendulum-v1" if len(log_std) == 1 else _Box3Env())
     policy = model.policy
     with th.no_grad():
-        policy.log_std.copy_(th.tensor([-0.3]))  # σ ≠ 1, so diag(1/σ²) matters
+        policy.log_std.copy_(th.tensor(log_std))  # σ ≠ 1, a different σ per dimension: diag(1/σ²) matters
     obs = th.randn(200, 3)
     params = model._actor_params
     with th.no_grad():

@@ -1,5 +1,7 @@
 """learn() on every supported space, the identity tasks, seeding, the paper's defaults, the training loop order."""
 
+import warnings
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -15,9 +17,10 @@ from stable_baselines3.common.envs import (
     SimpleMultiObsEnv,
 )
 from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-from sb3_gae import GAETRPO, LambdaReturnDictRolloutBuffer, LambdaReturnRolloutBuffer
+from sb3_gae import GAETRPO, LambdaReturnDictRolloutBuffer, LambdaReturnRolloutBuffer, NonFiniteError
 
 
 @pytest.mark.parametrize(
@@ -101,6 +104,82 @@ def test_no_value_function_mode_keeps_v_at_zero():
     # the critic never moved, the policy did
     assert all(th.equal(a, b) for a, b in zip(model._critic_params, critic_before, strict=True))
     assert model.logger.name_to_value.get("train/vf_step_accepted") is None
+
+
+def test_no_value_function_cut_episode_has_no_gradient():
+    """Issue 16: the episode cut at the rollout's end reaches the policy step with advantage exactly 0."""
+    model = GAETRPO("MlpPolicy", "CartPole-v1", n_steps=128, advantage_estimator="no_value_function", seed=0)
+    seen = []
+    step = model._policy_step
+
+    def spy(observations, actions, old_log_prob, advantages):
+        seen.append(advantages.clone())
+        return step(observations, actions, old_log_prob, advantages)
+
+    model._policy_step = spy
+    model.learn(128)
+    buffer = model.rollout_buffer
+    masked = int((buffer.advantages == 0).sum())  # the cut episode (plus timesteps with a single sample)
+    assert masked > 0
+    assert int((seen[0] == 0).sum()) == masked  # still 0 after standardisation (scale only)
+    assert seen[0].std().item() == pytest.approx(1.0, rel=1e-4)
+
+
+class _SharedLinearExtractor(BaseFeaturesExtractor):
+    def __init__(self, observation_space, features_dim=8):
+        super().__init__(observation_space, features_dim)
+        self.linear = th.nn.Linear(int(np.prod(observation_space.shape)), features_dim)
+
+    def forward(self, observations):
+        return th.tanh(self.linear(observations))
+
+
+def test_shared_extractor_value_step_uses_the_rollouts_v_old():
+    """Issue 16: with a shared features extractor the policy step moves V; σ² and V_old are the rollout's (φ_old)."""
+    policy_kwargs = {"share_features_extractor": True, "features_extractor_class": _SharedLinearExtractor}
+    model = GAETRPO("MlpPolicy", "Pendulum-v1", n_steps=256, seed=0, policy_kwargs=policy_kwargs)
+    captured = {}
+    step = model._value_step
+
+    def spy(observations, targets, values_old):
+        with th.no_grad():
+            captured["after_policy_step"] = model.policy.predict_values(observations).flatten().clone()
+        captured["values_old"] = values_old.clone()
+        return step(observations, targets, values_old)
+
+    model._value_step = spy
+    model.learn(256)
+    buffer = model.rollout_buffer  # flattened by get(), same values
+    assert model.logger.name_to_value["train/is_line_search_success"] == 1.0  # the policy step moved the extractor
+    rollout_sigma2 = float(np.mean((buffer.values.astype(np.float64) - buffer.returns) ** 2))
+    assert model.logger.name_to_value["train/vf_sigma2"] == pytest.approx(rollout_sigma2, rel=1e-6)
+    np.testing.assert_array_equal(np.sort(captured["values_old"].numpy()), np.sort(buffer.values.flatten()))
+    assert not th.allclose(captured["after_policy_step"], captured["values_old"], rtol=0, atol=1e-6)
+
+
+class _HugeReward(gym.Env):
+    observation_space = spaces.Box(-1, 1, (2,))
+    action_space = spaces.Discrete(2)
+
+    def __init__(self, reward):
+        self.reward = reward
+
+    def reset(self, *, seed=None, options=None):
+        return np.zeros(2, np.float32), {}
+
+    def step(self, action):
+        return np.full(2, 0.5, np.float32), self.reward, False, False, {}
+
+
+@pytest.mark.parametrize(("reward", "match"), [(1e30, "σ²"), (1e37, "advantages|returns")])
+def test_float32_overflow_is_an_error(reward, match):
+    """Issue 16: σ² (float64) beyond float32, or advantages that overflow their float32 cast, stop training loudly."""
+    model = GAETRPO("MlpPolicy", _HugeReward(reward), n_steps=64, seed=0)
+    before = th.nn.utils.parameters_to_vector(model.policy.parameters()).detach().clone()
+    with pytest.raises(NonFiniteError, match=match), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # numpy's own overflow warnings on the way
+        model.learn(64)
+    assert th.equal(before, th.nn.utils.parameters_to_vector(model.policy.parameters()))  # neither step was taken
 
 
 def test_time_limit_bootstrapped_exactly_once():

@@ -85,9 +85,14 @@ def test_value_potential_of_a_model():
     model = GAETRPO("MlpPolicy", "CartPole-v1", n_steps=64, seed=0)
     potential = value_potential(model)
 
+    weights = {k: v.double().numpy() for k, v in model.policy.state_dict().items()}
+
     def v(observation):
-        with th.no_grad():
-            return model.policy.predict_values(th.as_tensor(observation, dtype=th.float32)[None]).item()
+        """The paper's critic by hand (§6.2: two ReLU layers of 50 units, linear output), from the weights alone."""
+        h = np.asarray(observation, dtype=np.float64)
+        for i in (0, 2):
+            h = np.maximum(weights[f"mlp_extractor.value_net.{i}.weight"] @ h + weights[f"mlp_extractor.value_net.{i}.bias"], 0)
+        return float((weights["value_net.weight"] @ h + weights["value_net.bias"])[0])
 
     env = PotentialShaping(gym.make("CartPole-v1"), potential, gamma=model.gamma)
     obs, _ = env.reset(seed=0)

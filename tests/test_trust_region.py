@@ -2,13 +2,16 @@
 
 import copy
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from gymnasium import spaces
 from stable_baselines3.common.envs import IdentityEnvBox
 
 from sb3_gae import GAETRPO
 from sb3_gae.common.trust_region import (
+    TrustRegionResult,
     conjugate_gradient,
     fisher_vector_product_fn,
     flat_grad,
@@ -126,15 +129,78 @@ def test_rejected_step_leaves_parameters_bit_identical():
     result = trust_region_step(
         params, grad, lambda v: v, objective, lambda: th.tensor(float("nan")), 0.1, float(objective().detach())
     )
-    assert not result.accepted
+    assert not result.accepted and result.reason == "line_search_non_finite"
     assert all(th.equal(a, b) for a, b in zip(params, before, strict=True))
+
+
+@pytest.mark.parametrize("failure", ["objective_raises", "constraint_raises", "objective_inf", "constraint_nan"])
+def test_line_search_failure_restores_parameters(failure):
+    """Issue 16: an exception or a non-finite value at every trial point leaves the network as it was."""
+    net = tiny_value_net()
+    params = list(net.parameters())
+    before = [p.detach().clone() for p in params]
+    x = th.randn(10, 3, dtype=th.float64)
+    y = th.randn(10, dtype=th.float64)
+    start = -th.mean((net(x).flatten() - y) ** 2)
+    grad = flat_grad(start, params)
+
+    def objective():
+        if failure == "objective_raises":
+            raise ValueError("Expected parameter loc to satisfy the constraint Real()")
+        return th.tensor(float("inf")) if failure == "objective_inf" else -th.mean((net(x).flatten() - y) ** 2)
+
+    def constraint():
+        if failure == "constraint_raises":
+            raise RuntimeError("boom")
+        return th.tensor(float("nan")) if failure == "constraint_nan" else th.tensor(0.0)
+
+    result = trust_region_step(params, grad, lambda v: v, objective, constraint, 0.1, float(start.detach()))
+    assert not result.accepted
+    expected = "line_search_error" if failure.endswith("raises") else "line_search_non_finite"
+    assert result.reason == expected
+    if expected == "line_search_error":
+        assert result.line_search_steps == 1 and ("ValueError" in result.detail or "RuntimeError" in result.detail)
+    assert all(th.equal(a, b) for a, b in zip(params, before, strict=True))
+
+
+def test_every_reason_is_documented():
+    reasons = ["accepted", "zero_gradient", "non_positive_curvature", "non_finite", "line_search_failed"]
+    reasons += ["line_search_non_finite", "line_search_error", "sigma2_zero", "adam", "lbfgs"]
+    doc = TrustRegionResult.__doc__
+    assert doc is not None
+    for reason in reasons:
+        assert f'``"{reason}"``' in doc, reason
 
 
 # ----------------------------------------------------------------- the critic step on a real model
 
 
-def model_with_batch(**kwargs):
-    model = GAETRPO("MlpPolicy", IdentityEnvBox(eps=0.5), n_steps=256, seed=0, device="cpu", **kwargs)
+class Box3Env(gym.Env):
+    """Reach a random 3-D target: a multi-dimensional action, so that a sum and a mean over dimensions differ."""
+
+    observation_space = spaces.Box(-1, 1, (3,))
+    action_space = spaces.Box(-1, 1, (3,))
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.target = self.np_random.uniform(-1, 1, 3).astype(np.float32)
+        return self.target, {}
+
+    def step(self, action):
+        reward = -float(np.sum((action - self.target) ** 2))
+        return self.reset()[0], reward, False, False, {}
+
+
+# distinct log-standard deviations per action dimension (the 3-D policy)
+LOG_STDS = [-0.6, 0.0, 0.5]
+
+
+def model_with_batch(action_dims=1, **kwargs):
+    env = IdentityEnvBox(eps=0.5) if action_dims == 1 else Box3Env()
+    model = GAETRPO("MlpPolicy", env, n_steps=256, seed=0, device="cpu", **kwargs)
+    if action_dims > 1:
+        with th.no_grad():
+            model.policy.log_std.copy_(th.tensor(LOG_STDS))
     model.learn(256)  # fills the buffer (and takes one step)
     data = next(model.rollout_buffer.get(batch_size=None))
     return model, data
@@ -198,10 +264,13 @@ def test_critic_step_with_zero_sigma_is_skipped():
 # ----------------------------------------------------------------- the policy step
 
 
+@pytest.mark.parametrize("action_dims", [1, 3])
 @pytest.mark.parametrize("curvature_sub_sampling_factor", [1, 4])
-def test_policy_step_improves_surrogate_within_kl(curvature_sub_sampling_factor):
+def test_policy_step_improves_surrogate_within_kl(curvature_sub_sampling_factor, action_dims):
     target_kl = 0.01
-    model, data = model_with_batch(target_kl=target_kl, curvature_sub_sampling_factor=curvature_sub_sampling_factor)
+    model, data = model_with_batch(
+        action_dims, target_kl=target_kl, curvature_sub_sampling_factor=curvature_sub_sampling_factor
+    )
     obs, actions, old_log_prob = data.observations, data.actions, data.old_log_prob
     adv = (data.advantages - data.advantages.mean()) / data.advantages.std()
     with th.no_grad():
@@ -223,12 +292,15 @@ def test_policy_step_improves_surrogate_within_kl(curvature_sub_sampling_factor)
     assert all(th.equal(a, b) for a, b in zip(model._critic_params, critic_before, strict=True))
 
 
-def test_per_state_kl_sums_over_action_dimensions():
-    model, data = model_with_batch()
+@pytest.mark.parametrize("action_dims", [1, 3])
+def test_per_state_kl_sums_over_action_dimensions(action_dims):
+    model, data = model_with_batch(action_dims)
     dist_a = copy.copy(model.policy.get_distribution(data.observations[:5]))
     with th.no_grad():
-        model.policy.log_std += 0.3
+        model.policy.log_std += th.linspace(0.1, 0.5, action_dims)  # a different change per dimension
     dist_b = model.policy.get_distribution(data.observations[:5])
     per_dim = th.distributions.kl_divergence(dist_a.distribution, dist_b.distribution)
-    assert per_dim.dim() == 2
+    assert per_dim.shape == (5, action_dims)
+    if action_dims > 1:
+        assert len(set(model.policy.log_std.tolist())) == action_dims
     np.testing.assert_allclose(per_state_kl(dist_a, dist_b).detach().numpy(), per_dim.sum(-1).detach().numpy())

@@ -637,6 +637,8 @@ class GAETRPO(OnPolicyAlgorithm):
         buffer = self.rollout_buffer
         check_rollout_outputs(buffer)  # any buffer class: rewards, advantages and targets finite in float32
         data: RolloutBufferSamples = next(buffer.get(batch_size=None))  # type: ignore[assignment]
+        if self.advantage_estimator != "no_value_function":
+            _sigma2(data.old_values, data.returns)  # raises before either step if σ² overflows float32
         actions = data.actions
         if isinstance(self.action_space, spaces.Discrete):
             actions = actions.long().flatten()

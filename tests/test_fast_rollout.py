@@ -7,10 +7,9 @@ import torch as th
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.envs import IdentityEnvMultiBinary, IdentityEnvMultiDiscrete
-from stable_baselines3.common.vec_env import VecNormalize
-
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
+from stable_baselines3.common.vec_env import VecNormalize
 
 from sb3_gae import GAETRPO
 from sb3_gae.common.fast_rollout import fast_path_supported

@@ -3,7 +3,6 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch as th
 
 from gae_envs.wrappers import PotentialShaping
 from sb3_gae import GAETRPO, value_potential
@@ -91,7 +90,9 @@ def test_value_potential_of_a_model():
         """The paper's critic by hand (§6.2: two ReLU layers of 50 units, linear output), from the weights alone."""
         h = np.asarray(observation, dtype=np.float64)
         for i in (0, 2):
-            h = np.maximum(weights[f"mlp_extractor.value_net.{i}.weight"] @ h + weights[f"mlp_extractor.value_net.{i}.bias"], 0)
+            h = np.maximum(
+                weights[f"mlp_extractor.value_net.{i}.weight"] @ h + weights[f"mlp_extractor.value_net.{i}.bias"], 0
+            )
         return float((weights["value_net.weight"] @ h + weights["value_net.bias"])[0])
 
     env = PotentialShaping(gym.make("CartPole-v1"), potential, gamma=model.gamma)

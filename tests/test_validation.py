@@ -92,7 +92,11 @@ def test_buffer_kwargs_cannot_override_the_model(kwargs, match):
 
 @pytest.mark.parametrize(
     ("policy_kwargs", "match"),
-    [({"net_arch": [-1]}, r"net_arch\[0\]"), ({"net_arch": [64.5]}, r"net_arch\[0\]"), ({"net_arch": {"pi": [0]}}, "net_arch")],
+    [
+        ({"net_arch": [-1]}, r"net_arch\[0\]"),
+        ({"net_arch": [64.5]}, r"net_arch\[0\]"),
+        ({"net_arch": {"pi": [0]}}, "net_arch"),
+    ],
 )
 def test_bad_net_arch_names_net_arch(policy_kwargs, match):
     with pytest.raises(ValueError, match=match):

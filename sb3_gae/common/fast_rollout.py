@@ -94,7 +94,10 @@ def _layer_ops(module: nn.Module) -> list[Op] | None:
     layers = mlp_layers(module)
     if layers is None:
         return None
-    return [_Linear(layer) if isinstance(layer, nn.Linear) else th.relu if isinstance(layer, nn.ReLU) else th.tanh for layer in layers]
+    return [
+        _Linear(layer) if isinstance(layer, nn.Linear) else th.relu if isinstance(layer, nn.ReLU) else th.tanh
+        for layer in layers
+    ]
 
 
 def _chain(ops: Sequence[Op]) -> Op:

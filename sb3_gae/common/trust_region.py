@@ -15,8 +15,8 @@ that finds nothing) restores the parameters bit for bit and says why.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch as th

@@ -30,7 +30,6 @@ from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_support
 from sb3_gae.common.mlp_curvature import MLPCurvature, gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
 from sb3_gae.common.nan_guard import NonFiniteGuard
 from sb3_gae.common.policy_shapes import is_standard_actor_critic
-from sb3_gae.common.validation import check_bool, check_net_arch, check_observation_space, check_range
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
@@ -38,6 +37,7 @@ from sb3_gae.common.trust_region import (
     gauss_newton_product_fn,
     trust_region_step,
 )
+from sb3_gae.common.validation import check_bool, check_net_arch, check_observation_space, check_range
 from sb3_gae.gae_trpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
@@ -366,7 +366,11 @@ class GAETRPO(OnPolicyAlgorithm):
         batch = self.n_steps * self.n_envs
         check_range("sub_sampling_factor", self.sub_sampling_factor, 1, batch, integer=True)
         check_range(
-            "curvature_sub_sampling_factor", self.curvature_sub_sampling_factor, 1, batch // self.sub_sampling_factor, integer=True
+            "curvature_sub_sampling_factor",
+            self.curvature_sub_sampling_factor,
+            1,
+            batch // self.sub_sampling_factor,
+            integer=True,
         )
         if self.normalize_advantage and batch < 2:
             raise ValueError(
@@ -390,7 +394,9 @@ class GAETRPO(OnPolicyAlgorithm):
                     f"{key}={value!r}: pass {key} to GAETRPO only"
                 )
         if self.rollout_buffer_class in (RolloutBuffer, DictRolloutBuffer):
-            twin = LambdaReturnDictRolloutBuffer if self.rollout_buffer_class is DictRolloutBuffer else LambdaReturnRolloutBuffer
+            twin = (
+                LambdaReturnDictRolloutBuffer if self.rollout_buffer_class is DictRolloutBuffer else LambdaReturnRolloutBuffer
+            )
             warnings.warn(
                 f"GAETRPO replaces SB3's {self.rollout_buffer_class.__name__} (from sb3-contrib's TRPO, or given) by its "
                 f"λ-return twin {twin.__name__}, so that the value targets use vf_lambda={self.vf_lambda} and the rollout "

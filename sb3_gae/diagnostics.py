@@ -53,7 +53,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 from torch import nn
 
 from sb3_gae.common.buffers import lambda_return_advantages, no_value_function_advantages
-from sb3_gae.gae_trpo.gae_trpo import actor_critic_parameters
+from sb3_gae.common.policies import actor_critic_parameters
 
 __all__ = [
     "DEFAULT_LAMBDAS",

@@ -15,6 +15,7 @@ by H (every episode has H samples). The true V^{π,γ} comes out of the same rec
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 
 import gymnasium as gym
@@ -392,12 +393,17 @@ def test_timeouts_bootstrap_once_per_gamma():
             got = diag.estimator_advantages(rollout, values, last, v_timeout, gamma, lam)
             want = lambda_return_advantages(sb3_rewards, values, starts, last, np.array([0.0]), gamma, lam)
             np.testing.assert_allclose(got, want)
-        # "no value function": V ≡ 0, so nothing is bootstrapped
-        nvf = diag.estimator_advantages(rollout, None, None, None, gamma, None)
+        # "no value function": V ≡ 0, so nothing is bootstrapped; complete episodes only, leave-one-out baseline
         r = rewards[:, 0]
         rtg = np.array([r[0] + gamma * r[1] + gamma**2 * r[2], r[1] + gamma * r[2], r[2], r[3] + gamma * r[4], r[4]])
-        baseline = np.array([rtg[[0, 3]].mean(), rtg[[1, 4]].mean(), rtg[2], rtg[[0, 3]].mean(), rtg[[1, 4]].mean()])
-        np.testing.assert_allclose(nvf[:, 0], rtg - baseline)
+        # the episode from step 3 is cut by the batch's end: masked; the one complete episode has no other to compare
+        nvf = diag.estimator_advantages(rollout, None, None, None, gamma, None)
+        np.testing.assert_array_equal(nvf[:, 0], 0.0)
+        # with that episode ended too, timesteps 0 and 1 hold two samples each, each baselined by the other
+        ended = dataclasses.replace(rollout, dones=np.array([True]))
+        nvf = diag.estimator_advantages(ended, None, None, None, gamma, None)
+        want = np.array([rtg[0] - rtg[3], rtg[1] - rtg[4], 0.0, rtg[3] - rtg[0], rtg[4] - rtg[1]])
+        np.testing.assert_allclose(nvf[:, 0], want)
     assert rollout.n_steps == n_steps and rollout.n_envs == n_envs
 
 

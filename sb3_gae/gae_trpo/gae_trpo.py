@@ -10,7 +10,6 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
-from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution, kl_divergence
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.type_aliases import GymEnv, MaybeCallback, RolloutBufferSamples, Schedule
@@ -27,9 +26,15 @@ from sb3_gae.common.buffers import (
     check_rollout_outputs,
 )
 from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_supported
-from sb3_gae.common.mlp_curvature import MLPCurvature, gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
+from sb3_gae.common.mlp_curvature import gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
 from sb3_gae.common.nan_guard import NonFiniteGuard
-from sb3_gae.common.policy_shapes import is_standard_actor_critic
+from sb3_gae.common.policies import (
+    actor_critic_parameters,
+    every_kth,
+    hand_curvature_models,
+    per_state_kl,
+    value_potential,
+)
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
@@ -55,19 +60,6 @@ PAPER_POLICY_KWARGS: dict[str, Any] = {
 }
 
 
-def per_state_kl(old: Distribution, new: Distribution) -> th.Tensor:
-    """
-    KL(π_old(·|s) ‖ π(·|s)) of the full action distribution for every state: per-dimension terms
-    (diagonal Gaussian, Bernoulli) are summed, as in the TRPO paper, never averaged.
-
-    :param old: the distribution before the update
-    :param new: the distribution being optimised
-    :return: one KL per state, shape (batch,)
-    """
-    kl = kl_divergence(old, new)
-    return kl.sum(dim=-1) if kl.dim() > 1 else kl
-
-
 def _sigma2(values_old: th.Tensor, targets: th.Tensor) -> float:
     """σ² of Eq. 26, (1/N) Σ (V_φold(s_n) − V̂_n)², in float64; an error if it does not fit float32's range."""
     with th.no_grad():
@@ -78,72 +70,6 @@ def _sigma2(values_old: th.Tensor, targets: th.Tensor) -> float:
             "(rescale the rewards, e.g. with VecNormalize). Training stopped before the value step."
         )
     return sigma2
-
-
-def _every_kth(observations: th.Tensor | dict[str, th.Tensor], k: int) -> th.Tensor | dict[str, th.Tensor]:
-    if isinstance(observations, dict):
-        return {key: value[::k] for key, value in observations.items()}
-    return observations[::k]
-
-
-def hand_curvature_models(policy: ActorCriticPolicy) -> tuple[MLPCurvature | None, MLPCurvature | None]:
-    """
-    The actor's and the critic's MLPs for :mod:`sb3_gae.common.mlp_curvature` (None where the policy has
-    another shape: a non-Gaussian or squashed distribution, gSDE, a forward pass that is not SB3's own, see
-    :func:`sb3_gae.common.policy_shapes.is_standard_actor_critic`).
-    """
-    if not is_standard_actor_critic(policy):
-        return None, None
-    actor = None
-    if type(policy.action_dist) is DiagGaussianDistribution and not policy.squash_output and not policy.use_sde:
-        actor = MLPCurvature.of(policy.mlp_extractor.policy_net, policy.action_net)
-    return actor, MLPCurvature.of(policy.mlp_extractor.value_net, policy.value_net)
-
-
-def _unique_parameters(modules: list[nn.Module]) -> list[nn.Parameter]:
-    seen: set[int] = set()
-    params: list[nn.Parameter] = []
-    for module in modules:
-        for param in module.parameters():
-            if id(param) not in seen:
-                seen.add(id(param))
-                params.append(param)
-    return params
-
-
-def actor_critic_parameters(policy: ActorCriticPolicy) -> tuple[list[nn.Parameter], list[nn.Parameter]]:
-    """
-    Split an actor-critic policy's parameters by module: the actor is the policy's features extractor,
-    ``mlp_extractor.policy_net``, ``action_net`` and ``log_std``; the critic is the value features
-    extractor (when not shared), ``mlp_extractor.value_net`` and ``value_net``. A shared features
-    extractor belongs to the actor only, so the critic step never moves what the policy uses.
-
-    :param policy: an SB3 ``ActorCriticPolicy``
-    :return: (actor parameters, critic parameters), disjoint
-    """
-    actor_modules: list[nn.Module] = [policy.pi_features_extractor, policy.action_net]
-    critic_modules: list[nn.Module] = [policy.value_net]
-    for attr, target in (("policy_net", actor_modules), ("value_net", critic_modules)):
-        sub = getattr(policy.mlp_extractor, attr, None)
-        if not isinstance(sub, nn.Module):
-            raise TypeError(
-                f"GAETRPO needs policy.mlp_extractor.{attr} (an nn.Module) to tell actor from critic parameters; "
-                f"{type(policy.mlp_extractor).__name__} has none"
-            )
-        target.append(sub)
-    if not policy.share_features_extractor:
-        critic_modules.append(policy.vf_features_extractor)
-    actor = _unique_parameters(actor_modules)
-    log_std = getattr(policy, "log_std", None)
-    if isinstance(log_std, nn.Parameter):
-        actor.append(log_std)
-    actor_ids = {id(p) for p in actor}
-    critic = [p for p in _unique_parameters(critic_modules) if id(p) not in actor_ids]
-    known = actor_ids | {id(p) for p in critic}
-    unknown = [name for name, p in policy.named_parameters() if id(p) not in known]
-    if unknown:
-        raise TypeError(f"GAETRPO cannot tell whether these policy parameters belong to the actor or the critic: {unknown}")
-    return actor, critic
 
 
 class GAETRPO(OnPolicyAlgorithm):
@@ -506,7 +432,7 @@ class GAETRPO(OnPolicyAlgorithm):
         k = self.curvature_sub_sampling_factor
         # Fisher-vector products on every k-th state only when k > 1 (as rllab's and baselines' TRPO); the
         # gradient, the line search and its KL check keep the whole batch
-        curvature_observations = observations if k == 1 else _every_kth(observations, k)
+        curvature_observations = observations if k == 1 else every_kth(observations, k)
         fisher_vector_product = self._hand_fisher_product(curvature_observations)
         if fisher_vector_product is None:
             if k == 1:
@@ -556,7 +482,7 @@ class GAETRPO(OnPolicyAlgorithm):
             return th.mean((values - values_old) ** 2) / (2.0 * sigma2)
 
         k = self.curvature_sub_sampling_factor
-        curvature_observations = observations if k == 1 else _every_kth(observations, k)  # k > 1: every k-th state
+        curvature_observations = observations if k == 1 else every_kth(observations, k)  # k > 1: every k-th state
         gauss_newton_product = self._hand_gauss_newton_product(curvature_observations, sigma2)
         values = self.policy.predict_values(observations).flatten()
         reuse_graph = gauss_newton_product is None and k == 1  # autograd's products differentiate this graph again
@@ -660,7 +586,7 @@ class GAETRPO(OnPolicyAlgorithm):
 
         k = self.sub_sampling_factor
         if k > 1:
-            observations = _every_kth(data.observations, k)
+            observations = every_kth(data.observations, k)
             policy_result = self._policy_step(observations, actions[::k], data.old_log_prob[::k], advantages[::k])
         else:
             policy_result = self._policy_step(data.observations, actions, data.old_log_prob, advantages)
@@ -754,20 +680,3 @@ class GAETRPO(OnPolicyAlgorithm):
 
 
 __all__ = ["GAETRPO", "actor_critic_parameters", "per_state_kl", "value_potential"]
-
-
-def value_potential(model: OnPolicyAlgorithm) -> Any:
-    """
-    A trained model's value function as a shaping potential Φ(obs) = V(obs) for
-    :class:`gae_envs.wrappers.PotentialShaping` (paper §4: Φ = V makes the response immediate).
-
-    :param model: an SB3 actor-critic model (GAETRPO, TRPO, PPO, A2C)
-    :return: a callable from one (unbatched) observation to a float
-    """
-
-    def potential(obs: Any) -> float:
-        tensor, _ = model.policy.obs_to_tensor(obs)
-        with th.no_grad():
-            return float(model.policy.predict_values(tensor).flatten()[0])  # type: ignore[operator]
-
-    return potential

@@ -284,8 +284,51 @@ def trust_region_step(
     if objective_curvature_scale is not None:
         # maximiser of g.(a s) - scale/2 a² sᵀHs along s
         beta = min(beta, float(th.dot(gradient, direction)) / (objective_curvature_scale * s_h_s))
-    full_step = beta * direction
+    quad = 0.5 * beta**2 * s_h_s
+    reason, steps, fraction, objective, constraint, detail = _line_search(
+        parameters,
+        beta * direction,
+        objective_fn,
+        constraint_fn,
+        max_constraint,
+        objective_before,
+        line_search_shrinking_factor,
+        line_search_max_iter,
+    )
+    if reason != "accepted":
+        result = rejected(reason, steps=steps, quad=quad)
+        result.detail = detail
+        return result
+    return TrustRegionResult(
+        accepted=True,
+        reason="accepted",
+        objective_before=objective_before,
+        objective_after=objective,
+        constraint=constraint,
+        line_search_steps=steps,
+        step_fraction=fraction,
+        cg_residual=cg.residual_norm,
+        cg_iterations=cg.iterations,
+        quadratic_constraint=quad,
+    )
 
+
+def _line_search(
+    parameters: Sequence[nn.Parameter],
+    full_step: th.Tensor,
+    objective_fn: Callable[[], th.Tensor],
+    constraint_fn: Callable[[], th.Tensor],
+    max_constraint: float,
+    objective_before: float,
+    shrinking_factor: float,
+    max_iter: int,
+) -> tuple[str, int, float, float, float, str]:
+    """
+    Backtrack along ``full_step`` from the current point; leave the parameters at the first acceptable point, or
+    restore them bit for bit (also when f or c raises, or on an interrupt).
+
+    :return: (reason, points evaluated, step fraction, f, c, detail)
+    """
     original = [param.detach().clone() for param in parameters]
     flat_original = th.cat([p.reshape(-1) for p in original])
 
@@ -299,35 +342,21 @@ def trust_region_step(
     k = 0
     try:
         with th.no_grad():
-            for k in range(line_search_max_iter):
+            for k in range(max_iter):
                 _set_flat(parameters, flat_original + fraction * full_step)
                 objective = float(objective_fn())
                 constraint = float(constraint_fn())
                 if not (math.isfinite(objective) and math.isfinite(constraint)):
                     non_finite = True  # a shorter step may still be fine: keep backtracking
                 elif constraint <= max_constraint and objective > objective_before:
-                    return TrustRegionResult(
-                        accepted=True,
-                        reason="accepted",
-                        objective_before=objective_before,
-                        objective_after=objective,
-                        constraint=constraint,
-                        line_search_steps=k + 1,
-                        step_fraction=fraction,
-                        cg_residual=cg.residual_norm,
-                        cg_iterations=cg.iterations,
-                        quadratic_constraint=0.5 * beta**2 * s_h_s,
-                    )
-                fraction *= line_search_shrinking_factor
+                    return "accepted", k + 1, fraction, objective, constraint, ""
+                fraction *= shrinking_factor
     except Exception as error:  # e.g. a distribution refusing NaN parameters at a trial point
         restore()
-        result = rejected("line_search_error", steps=k + 1, quad=0.5 * beta**2 * s_h_s)
-        result.detail = f"{type(error).__name__}: {error}"
-        return result
+        return "line_search_error", k + 1, 0.0, objective_before, 0.0, f"{type(error).__name__}: {error}"
     except BaseException:  # KeyboardInterrupt and the like: leave the network as it was, then let it through
         restore()
         raise
     # Nothing acceptable: put every parameter back exactly as it was.
     restore()
-    reason = "line_search_non_finite" if non_finite else "line_search_failed"
-    return rejected(reason, steps=line_search_max_iter, quad=0.5 * beta**2 * s_h_s)
+    return "line_search_non_finite" if non_finite else "line_search_failed", max_iter, 0.0, objective_before, 0.0, ""

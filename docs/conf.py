@@ -70,12 +70,13 @@ api_documented_elsewhere = [
     "sb3_gae.common.buffers",  # buffer.md
     "sb3_gae.common.trust_region",  # trust_region.md
     "sb3_gae.common.mlp_curvature",  # trust_region.md
+    "sb3_gae.common.policies",  # trust_region.md
     "gae_envs.humanoid",  # env_cards.md
     "gae_envs.tars",
 ]
 api_members: dict[str, str | None] = {  # None: the module's docstring only
     "sb3_gae": None,  # re-exports, documented where they are defined
-    "sb3_gae.gae_trpo.gae_trpo": "value_potential",  # GAETRPO: gae_trpo.md; per_state_kl, ...: trust_region.md
+    "sb3_gae.gae_trpo.gae_trpo": None,  # GAETRPO: gae_trpo.md; per_state_kl, value_potential, ...: trust_region.md
     "gae_envs": "ENV_IDS, MAX_EPISODE_STEPS",
     "gae_envs.base": "asset_path, small_rotation_quat",  # GaeLocomotionEnv is on env_cards.md
     "sb3_gae.cli": "main",

@@ -10,8 +10,8 @@ for a given policy and value function on the user's own environment:
    episode timestep of every sample;
 2. for every γ of a grid and every λ of a grid, recompute the advantages of Eq. 16 from the *same* stored
    batches (a paired design: only the estimator changes between λs, never the data), plus the paper's
-   "no value function" estimator (discounted reward-to-go minus the batch-mean return at the same episode
-   timestep);
+   "no value function" estimator (discounted reward-to-go minus the leave-one-out mean return at the same
+   episode timestep, from the episodes that end inside the batch; the cut episode gets advantage 0);
 3. estimate the policy gradient of Eq. 17 with each of them, w.r.t. the actor parameters only::
 
        ĝ = (1/N) Σ_n Â_n ∇_θ log π_θ(a_n | s_n),   N = n_steps · n_envs samples of one batch
@@ -20,8 +20,9 @@ for a given policy and value function on the user's own environment:
    with ``normalize_advantage=False``; for batches of whole episodes it is Eq. 17's per-trajectory sum
    divided by the mean episode length);
 4. compare the ``K`` estimates with the reference gradient, the λ = 1 estimate on the reference rollout
-   (unbiased for g^γ of Eq. 9, whatever the value function), and report their variance, squared bias,
-   mean squared error and cosine similarity.
+   (inside an episode its V terms telescope away; time-limit truncations and the rollout's end are
+   bootstrapped with V, so it is unbiased for g^γ of Eq. 9 only as far as those bootstraps are right), and
+   report their variance, squared bias, mean squared error and cosine similarity.
 
 The same machinery runs cheaply during training as :class:`GAEDiagnosticsCallback`, and from the command
 line as ``sb3-gae gradient-diagnostics`` (or ``python -m sb3_gae.diagnostics``).

@@ -1,6 +1,6 @@
 # GAETRPO (sb3-gae) hyperparameters in rl-baselines3-zoo's format.
 #   sb3-gae train --algo gae_trpo --env GaeHumanoid-v0
-# Paper: Schulman et al., "High-Dimensional Continuous Control Using Generalized Advantage Estimation".
+# Paper: Schulman et al., "Generalized Advantage Estimation for Policy Gradients" (arXiv:1506.02438).
 # γ = 0.99 in every experiment of the paper (§6.3). The paper gives no batch size, step sizes or budget:
 # the values without a "Paper" comment are sb3-gae's documented choices (see docs/zoo.md), not tuned.
 # Every entry logs the reward terms and the hyperparameters to TensorBoard (sb3_gae.callbacks.DashboardCallback).
@@ -22,8 +22,9 @@ default: &gae-defaults
 
 # === The paper's tasks (§6.2) ===
 
-# Paper §6.2: Barto et al.'s cart-pole (Gymnasium's CartPole-v1 physics) with episodes of up to 1000 steps.
-# The paper averages 21 seeds; batch and budget are sb3-gae's choice (the README's quickstart uses the same).
+# Paper §6.2: Barto et al.'s cart-pole (Gymnasium's CartPole-v1 physics). Episodes of up to 1000 steps are
+# sb3-gae's choice (the paper's text gives no episode length). The paper averages 21 seeds; batch and budget
+# are sb3-gae's choice (the README's quickstart uses the same).
 CartPole-v1:
   <<: *gae-defaults
   env_kwargs:
@@ -33,15 +34,15 @@ CartPole-v1:
   n_timesteps: !!float 1e5
   gae_lambda: 0.96         # Paper Fig. 3: fastest for λ in [0.92, 0.98]
 
-# The paper's 3D robots. The original runs used hundreds of iterations of tens of thousands of timesteps
-# each; scaled down here to 200 iterations of 10 000 steps (4 envs × 2500) = 2e6 steps: roughly 5-10×
-# less experience than the paper. No observation normalization: the paper mentions none.
+# The paper's 3D robots. The paper's text gives no batch size or budget; sb3-gae's choice here is 200
+# iterations of 10 000 steps (4 envs × 2500) = 2e6 steps. No observation normalization: the paper
+# mentions none.
 GaeHumanoid-v0: &paper-robot
   <<: *gae-defaults
   n_envs: 4
   n_steps: 2500
   n_timesteps: !!float 2e6
-  gae_lambda: 0.98         # Paper Fig. 4: λ = 0.98 learned fastest and found the best gait
+  gae_lambda: 0.98         # Paper Fig. 4: λ = 0.98 learned fastest and produced the best final policy
 
 GaeTARS-v0:
   <<: *paper-robot

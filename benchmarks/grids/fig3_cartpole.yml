@@ -1,7 +1,8 @@
 # Paper Figure 3: cart-pole, GAE λ over [0, 1] (both limits, dense in [0.9, 1]) plus "no value function".
-# Paper §6.3: γ = 0.99, 21 seeds, batches of 20 trajectories, episodes up to 1000 steps.
-# Scaled to this machine: a batch is n_steps = 2000 transitions (≈ 20 trajectories of the first
-# iterations' ~100 steps; fewer, longer ones later) and each run is 20 iterations (40 000 steps).
+# Paper §6.3: γ = 0.99, 21 seeds. The paper's text gives no batch size, episode length or budget: ours are
+# episodes up to 1000 steps, batches of n_steps = 2000 transitions and 20 iterations (40 000 steps) per run.
+# "no value function": reward-to-go minus the leave-one-out mean at the same timestep, complete episodes only
+# (our baseline; the text names none).
 name: fig3_cartpole
 envs: [CartPole-v1]
 env_kwargs: {max_episode_steps: 1000}

@@ -26,8 +26,8 @@ def _check(name: str, array: np.ndarray, step: int) -> None:
 class NonFiniteGuard(BaseCallback):
     """
     Checks, on every step of ``collect_rollouts``, that the new observations are finite before the policy sees
-    them (rewards, values and timeout bootstraps are checked by the buffer before any update). Added by
-    ``GAETRPO.learn``.
+    them (rewards, values and timeout bootstraps are checked by the λ-return buffer, and rewards, advantages
+    and targets of any buffer class by ``GAETRPO.train``, before any update). Added by ``GAETRPO.learn``.
     """
 
     def _check_obs(self, obs: np.ndarray | dict[str, np.ndarray], step: int) -> None:
@@ -42,7 +42,7 @@ class NonFiniteGuard(BaseCallback):
             self._check_obs(self.model._last_obs, self.num_timesteps)  # type: ignore[arg-type]
 
     def _on_step(self) -> bool:
-        # rewards are checked once, by the buffer at the rollout's end (nothing uses them before); observations
-        # here, before the policy sees them
+        # rewards are checked once, at the rollout's end (nothing uses them before); observations here, before
+        # the policy sees them
         self._check_obs(self.locals["new_obs"], self.num_timesteps)
         return True

@@ -17,7 +17,8 @@ from torch import nn
 
 __all__ = ["MLP_LAYERS", "is_standard_actor_critic", "mlp_layers"]
 
-# The layers of an MLP that both hand-written paths know, by exact type (nn.Identity is skipped).
+#: The layers of an MLP that both hand-written paths know, by exact type (``nn.Identity`` is skipped).
+#: Used by :mod:`sb3_gae.common.fast_rollout` and :mod:`sb3_gae.common.mlp_curvature`.
 MLP_LAYERS: tuple[type[nn.Module], ...] = (nn.Linear, nn.ReLU, nn.Tanh)
 
 

@@ -3,12 +3,12 @@ from __future__ import annotations
 import copy
 import warnings
 from collections.abc import Callable
+from math import nan
 from typing import Any, ClassVar, TypeVar
 
-import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.buffers import DictRolloutBuffer, RolloutBuffer
+from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, ConvertCallback
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
@@ -18,7 +18,6 @@ from stable_baselines3.common.vec_env import VecEnv
 from torch import nn
 
 from sb3_gae.common.buffers import (
-    ADVANTAGE_ESTIMATORS,
     LambdaReturnDictRolloutBuffer,
     LambdaReturnRolloutBuffer,
     NonFiniteError,
@@ -28,13 +27,7 @@ from sb3_gae.common.buffers import (
 from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_supported
 from sb3_gae.common.mlp_curvature import gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
 from sb3_gae.common.nan_guard import NonFiniteGuard
-from sb3_gae.common.policies import (
-    actor_critic_parameters,
-    every_kth,
-    hand_curvature_models,
-    per_state_kl,
-    value_potential,
-)
+from sb3_gae.common.policies import actor_critic_parameters, every_kth, hand_curvature_models, per_state_kl, value_potential
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
@@ -42,15 +35,11 @@ from sb3_gae.common.trust_region import (
     gauss_newton_product_fn,
     trust_region_step,
 )
-from sb3_gae.common.validation import check_bool, check_net_arch, check_observation_space, check_range
+from sb3_gae.common.validation import lambda_return_twin, validate_gaetrpo
 from sb3_gae.gae_trpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
 
-VF_OPTIMIZERS = ("trust_region", "adam", "lbfgs")
-
-# Upper bound of both trust regions (δ and ε): a mean KL of one nat per state is far past any step TRPO takes
-MAX_TRUST_REGION = 1.0
 
 # Paper §6.2: two hidden layers of 50 ReLU units, no parameter shared between policy and value function.
 PAPER_POLICY_KWARGS: dict[str, Any] = {
@@ -267,78 +256,12 @@ class GAETRPO(OnPolicyAlgorithm):
 
     def _validate(self) -> None:
         """
-        Check every hyperparameter, with a ValueError naming it and its range. Construction and ``load`` (with its
-        keyword overrides) both pass through here, from :meth:`_setup_model`.
+        Check every hyperparameter (:func:`~sb3_gae.common.validation.validate_gaetrpo`), after replacing SB3's
+        plain buffer by its λ-return twin. Construction and ``load`` (with its keyword overrides) both pass
+        through here, from :meth:`_setup_model`.
         """
-        check_range("n_steps", self.n_steps, 1, np.inf, integer=True)
-        check_range("gamma", self.gamma, 0.0, 1.0, low_open=True)
-        check_range("gae_lambda", self.gae_lambda, 0.0, 1.0)
-        check_range("vf_lambda", self.vf_lambda, 0.0, 1.0)
-        check_range("target_kl", self.target_kl, 0.0, MAX_TRUST_REGION, low_open=True)
-        check_range("vf_target_kl", self.vf_target_kl, 0.0, MAX_TRUST_REGION, low_open=True)
-        if self.vf_optimizer not in VF_OPTIMIZERS:
-            raise ValueError(f"vf_optimizer must be one of {VF_OPTIMIZERS}, got {self.vf_optimizer!r}")
-        if self.advantage_estimator not in ADVANTAGE_ESTIMATORS:
-            raise ValueError(f"advantage_estimator must be one of {ADVANTAGE_ESTIMATORS}, got {self.advantage_estimator!r}")
-        for name in ("cg_max_steps", "vf_cg_max_steps", "batch_size", "n_critic_updates", "vf_lbfgs_max_iter"):
-            check_range(name, getattr(self, name), 1, np.inf, integer=True)
-        check_range("line_search_max_iter", self.line_search_max_iter, 1, np.inf, integer=True)
-        check_range("cg_damping", self.cg_damping, 0.0, np.inf, high_open=True)
-        check_range("vf_cg_damping", self.vf_cg_damping, 0.0, np.inf, high_open=True)
-        check_range("line_search_shrinking_factor", self.line_search_shrinking_factor, 0.0, 1.0, low_open=True, high_open=True)
-        check_range("stats_window_size", self._stats_window_size, 1, np.inf, integer=True)
-        for name in ("normalize_advantage", "fast_rollouts", "hand_curvature", "use_sde"):
-            check_bool(name, getattr(self, name))
-        batch = self.n_steps * self.n_envs
-        check_range("sub_sampling_factor", self.sub_sampling_factor, 1, batch, integer=True)
-        check_range(
-            "curvature_sub_sampling_factor",
-            self.curvature_sub_sampling_factor,
-            1,
-            batch // self.sub_sampling_factor,
-            integer=True,
-        )
-        if self.normalize_advantage and batch < 2:
-            raise ValueError(
-                f"n_steps * n_envs must be at least 2 to normalize the advantages, got n_steps={self.n_steps}, "
-                f"n_envs={self.n_envs}"
-            )
-        check_net_arch(self.policy_kwargs.get("net_arch"))
-        check_observation_space(self.observation_space)
-        self._validate_buffer()
-
-    def _validate_buffer(self) -> None:
-        """The rollout buffer's class and keyword arguments against the model's own λ_v and estimator."""
-        owned = {"vf_lambda": self.vf_lambda, "advantage_estimator": self.advantage_estimator}
-        for key in ("gamma", "gae_lambda", "n_envs", "device", "buffer_size"):
-            if key in self.rollout_buffer_kwargs:
-                raise ValueError(f"rollout_buffer_kwargs[{key!r}] is set by the model: pass {key} to GAETRPO instead")
-        for key, value in owned.items():
-            if key in self.rollout_buffer_kwargs and self.rollout_buffer_kwargs[key] != value:
-                raise ValueError(
-                    f"rollout_buffer_kwargs[{key!r}]={self.rollout_buffer_kwargs[key]!r} conflicts with the model's "
-                    f"{key}={value!r}: pass {key} to GAETRPO only"
-                )
-        if self.rollout_buffer_class in (RolloutBuffer, DictRolloutBuffer):
-            twin = (
-                LambdaReturnDictRolloutBuffer if self.rollout_buffer_class is DictRolloutBuffer else LambdaReturnRolloutBuffer
-            )
-            warnings.warn(
-                f"GAETRPO replaces SB3's {self.rollout_buffer_class.__name__} (from sb3-contrib's TRPO, or given) by its "
-                f"λ-return twin {twin.__name__}, so that the value targets use vf_lambda={self.vf_lambda} and the rollout "
-                "is checked for NaN",
-                stacklevel=3,
-            )
-            self.rollout_buffer_class = twin
-        buffer_class = self.rollout_buffer_class
-        foreign = buffer_class is not None and not issubclass(buffer_class, _LambdaReturnMixin)
-        if foreign and (self.vf_lambda != self.gae_lambda or self.advantage_estimator != "gae"):
-            assert buffer_class is not None
-            raise ValueError(
-                f"rollout_buffer_class={buffer_class.__name__} computes value targets with λ_v = gae_lambda "
-                "and only the GAE estimator; pass a LambdaReturnRolloutBuffer subclass to use "
-                f"vf_lambda={self.vf_lambda} / advantage_estimator={self.advantage_estimator!r}"
-            )
+        self.rollout_buffer_class = lambda_return_twin(self.rollout_buffer_class, self.vf_lambda)  # warns if it replaces
+        validate_gaetrpo(self)
 
     def _setup_model(self) -> None:
         self._validate()
@@ -546,19 +469,8 @@ class GAETRPO(OnPolicyAlgorithm):
             constraint = float(th.mean((self.policy.predict_values(observations).flatten() - values_old) ** 2)) / (
                 2.0 * max(sigma2, 1e-12)
             )
-        result = TrustRegionResult(
-            accepted=True,
-            reason=self.vf_optimizer,
-            objective_before=-sigma2,
-            objective_after=-loss_after,
-            constraint=constraint,
-            line_search_steps=0,
-            step_fraction=1.0,
-            cg_residual=float("nan"),
-            cg_iterations=0,
-            quadratic_constraint=float("nan"),
-        )
-        return result, sigma2
+        # accepted, no line search, no CG
+        return TrustRegionResult(True, self.vf_optimizer, -sigma2, -loss_after, constraint, 0, 1.0, nan, 0, nan), sigma2
 
     def train(self) -> None:
         """

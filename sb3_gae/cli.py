@@ -19,7 +19,8 @@ commands:
   quickstart     a short GAETRPO training run on the paper's cart-pole (the README's main job)
   train          rl-zoo3's train with gae_trpo registered (every zoo option: -n, -params, --vec-env,
                  --eval-freq, --save-freq, --seed, --tensorboard-log, --progress, -conf, -optimize with
-                 --storage ...), plus --n-envs N (= -params n_envs:N); default --algo gae_trpo
+                 --storage ...), plus --n-envs N (= -params n_envs:N) and --resume (continue the
+                 latest run of -f from its last checkpoint); default --algo gae_trpo
   enjoy          run a trained agent and print its episode returns
   record-video   record a trained agent to MP4 (headless: MUJOCO_GL=egl)
   plot           learning curves of run folders to a PNG
@@ -75,8 +76,11 @@ def train(argv: Sequence[str]) -> int:
     from sb3_gae.zoo import validate_override_keys as check_overrides
 
     register()
+    argv = list(argv)
+    resume = "--resume" in argv
+    argv = [token for token in argv if token != "--resume"]
     try:
-        argv = _n_envs_to_params(list(argv))
+        argv = _n_envs_to_params(argv)
     except ValueError as e:
         print(f"sb3-gae train: {e}", file=sys.stderr)
         return 2
@@ -99,9 +103,25 @@ def train(argv: Sequence[str]) -> int:
         except ZooConfigError as e:
             print(f"sb3-gae train: {e}", file=sys.stderr)
             return 2
-    from rl_zoo3.train import train as zoo_train
+    return _zoo_train(argv, resume)
 
-    _run_with_argv(zoo_train, "sb3-gae train", argv)
+
+def _zoo_train(argv: list[str], resume: bool) -> int:
+    """rl-zoo3's train script with :class:`sb3_gae.checkpoints.ResumableExperimentManager` as its manager."""
+    import functools
+
+    import rl_zoo3.train
+
+    from sb3_gae.checkpoints import ResumableExperimentManager, RunFinished
+
+    saved = rl_zoo3.train.ExperimentManager
+    rl_zoo3.train.ExperimentManager = functools.partial(ResumableExperimentManager, resume=resume)  # type: ignore[misc]
+    try:
+        _run_with_argv(rl_zoo3.train.train, "sb3-gae train", argv)
+    except RunFinished as e:
+        print(e)
+    finally:
+        rl_zoo3.train.ExperimentManager = saved  # type: ignore[misc]
     return 0
 
 

@@ -1,0 +1,426 @@
+"""
+Runs that survive being stopped: checkpoints and resume for ``sb3-gae train`` (rl-zoo3's ExperimentManager,
+subclassed).
+
+Every ``sb3-gae train`` run goes through :class:`ResumableExperimentManager`:
+
+- with ``--save-freq N`` it checkpoints at the first iteration boundary after every N steps (the policy
+  and value networks with their optimizer state, the timestep count, and the VecNormalize statistics when
+  the run normalizes): ``rl_model_<steps>_steps.zip``, ``rl_model_vecnormalize_<steps>_steps.pkl`` and, written
+  last, ``rl_model_<steps>_steps.json`` (wall time, TensorBoard folder). A checkpoint without its ``.json`` is
+  unfinished and never loaded; every file is written to a temporary name and renamed;
+- it writes one row per iteration to ``curve.jsonl`` in the run folder (:class:`CurveCallback`);
+- with ``--resume`` it continues the latest run folder of ``-f`` from its last complete checkpoint, in that
+  folder: the model is loaded with its optimizer, VecNormalize with its statistics, the timestep count goes
+  on (``reset_num_timesteps=False``), the TensorBoard run folder is the same one, written from the
+  checkpoint's step on (``purge_step``: events the killed run wrote past the checkpoint are dropped), and the
+  Monitor files, ``curve.jsonl`` and ``evaluations.npz`` are cut back to the checkpoint before being
+  appended to. Nothing is lost or counted twice. A run folder with no checkpoint starts again from scratch;
+  a finished run (``done.json``) is left alone.
+"""
+
+from __future__ import annotations
+
+import csv
+import glob
+import json
+import os
+import re
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.utils import get_latest_run_id
+from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
+from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat, make_output_format
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
+
+CURVE_FILE = "curve.jsonl"
+DONE_FILE = "done.json"
+_CHECKPOINT = re.compile(r"^rl_model_(\d+)_steps\.json$")
+
+
+def _atomic_write(path: str | os.PathLike[str], text: str) -> None:
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+    os.replace(tmp, path)
+
+
+def last_checkpoint(run_dir: str | os.PathLike[str]) -> tuple[int, dict[str, Any]] | None:
+    """
+    :param run_dir: a run folder ``<-f>/<algo>/<env>_<n>``
+    :return: (timesteps, the checkpoint's ``.json``) of the latest complete checkpoint, or None
+    """
+    found = []
+    for name in os.listdir(run_dir):
+        match = _CHECKPOINT.match(name)
+        if match and os.path.isfile(os.path.join(run_dir, f"rl_model_{match.group(1)}_steps.zip")):
+            found.append(int(match.group(1)))
+    if not found:
+        return None
+    steps = max(found)
+    return steps, json.loads(Path(run_dir, f"rl_model_{steps}_steps.json").read_text())
+
+
+class ResumableCheckpoint(CheckpointCallback):
+    """
+    SB3's CheckpointCallback (same file names, so rl-zoo3's ``--load-checkpoint`` finds them) that saves at an
+    iteration boundary (after ``train()``, before the next rollout) every ``save_freq`` *timesteps*, always
+    with the VecNormalize statistics, each file atomically, and a ``.json`` written last.
+
+    :param save_freq: timesteps between checkpoints
+    :param save_path: the run folder
+    :param wall_offset: wall seconds the run had already spent (resumed runs)
+    :param verbose: 1: one line per checkpoint
+    """
+
+    def __init__(self, save_freq: int, save_path: str, wall_offset: float = 0.0, verbose: int = 0) -> None:
+        super().__init__(save_freq, save_path, save_vecnormalize=True, verbose=verbose)
+        self.wall_offset = wall_offset
+        self.last_saved = -1
+
+    def _on_training_start(self) -> None:
+        self.start = time.perf_counter()
+        self.last_saved = self.num_timesteps if self.last_saved < 0 else self.last_saved
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        if self.num_timesteps - self.last_saved >= self.save_freq:
+            self.save()
+
+    def save(self) -> None:
+        """Write the checkpoint of the current timestep."""
+        steps = self.num_timesteps
+        model_path = self._checkpoint_path(extension="zip")
+        tmp_model = os.path.join(self.save_path, f".tmp-{os.path.basename(model_path)}")
+        self.model.save(tmp_model)
+        os.replace(tmp_model, model_path)
+        vec_normalize = self.model.get_vec_normalize_env()
+        if vec_normalize is not None:
+            stats_path = self._checkpoint_path("vecnormalize_", extension="pkl")
+            tmp_stats = os.path.join(self.save_path, f".tmp-{os.path.basename(stats_path)}")
+            vec_normalize.save(tmp_stats)
+            os.replace(tmp_stats, stats_path)
+        meta = {
+            "num_timesteps": steps,
+            "wall_s": self.wall_offset + time.perf_counter() - self.start,
+            "tensorboard_dir": _tensorboard_dir(self.model.logger),
+            "vecnormalize": vec_normalize is not None,
+        }
+        _atomic_write(self._checkpoint_path(extension="json"), json.dumps(meta))
+        self.last_saved = steps
+        if self.verbose >= 1:
+            print(f"Checkpoint at {steps} steps: {model_path}")
+
+
+def _tensorboard_dir(logger: Logger) -> str | None:
+    for output in logger.output_formats:
+        if isinstance(output, TensorBoardOutputFormat):
+            return str(output.writer.log_dir)
+    return None
+
+
+class CurveCallback(BaseCallback):
+    """
+    One JSON row per iteration in ``path``: timesteps, wall seconds, the episodes that ended in its batch
+    (count, mean return and length), the means of the ``x_velocity`` and ``cost`` infos, and the ``train/``
+    statistics of the update that followed the batch. A resumed run appends to the rows kept up to its checkpoint.
+
+    :param path: the JSON-lines file
+    :param wall_offset: wall seconds the run had already spent (resumed runs)
+    """
+
+    def __init__(self, path: str | os.PathLike[str], wall_offset: float = 0.0) -> None:
+        super().__init__()
+        self.path = Path(path)
+        self.wall_offset = wall_offset
+        self.pending: dict[str, Any] | None = None
+
+    def _on_training_start(self) -> None:
+        self.start = time.perf_counter()
+        self.rows = len(self.path.read_text().splitlines()) if self.path.exists() else 0
+        self._reset()
+
+    def _reset(self) -> None:
+        self.returns: list[float] = []
+        self.lengths: list[int] = []
+        self.terms: dict[str, list[float]] = {}
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            if "episode" in info:
+                self.returns.append(float(info["episode"]["r"]))
+                self.lengths.append(int(info["episode"]["l"]))
+            for key in ("x_velocity", "cost"):
+                if key in info:
+                    self.terms.setdefault(key, []).append(float(info[key]))
+        return True
+
+    def _on_rollout_end(self) -> None:
+        self.rows += 1
+        row: dict[str, Any] = {
+            "iteration": self.rows,
+            "timesteps": int(self.num_timesteps),
+            "wall_s": self.wall_offset + time.perf_counter() - self.start,
+            "episodes": len(self.returns),
+            "return_mean": float(np.mean(self.returns)) if self.returns else float("nan"),
+            "length_mean": float(np.mean(self.lengths)) if self.lengths else float("nan"),
+        }
+        row.update({f"{key}_mean": float(np.mean(values)) for key, values in self.terms.items()})
+        self.pending = row
+        self._reset()
+
+    def _flush(self) -> None:
+        if self.pending is None:
+            return
+        values = self.model.logger.name_to_value
+        self.pending.update(
+            {k[len("train/") :]: float(v) for k, v in values.items() if k.startswith("train/") and _number(v)}
+        )
+        with open(self.path, "a", encoding="utf-8") as f:
+            f.write(json.dumps(self.pending) + "\n")
+        self.pending = None
+
+    def _on_rollout_start(self) -> None:  # train() of the previous batch has run: its row is whole
+        self._flush()
+
+    def _on_training_end(self) -> None:
+        self._flush()
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def read_curve(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """:return: the rows of a ``curve.jsonl`` file"""
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+
+
+# --------------------------------------------------------------------------------------------------------------
+# Cutting a killed run's logs back to its checkpoint
+# --------------------------------------------------------------------------------------------------------------
+
+
+def _cut_curve(path: Path, steps: int) -> None:
+    if path.exists():
+        rows = [row for row in read_curve(path) if row["timesteps"] <= steps]
+        _atomic_write(path, "".join(json.dumps(row) + "\n" for row in rows))
+
+
+def _cut_monitors(run_dir: Path, steps_per_env: int) -> float | None:
+    """Keep the episodes each env finished by the checkpoint; :return: the files' ``t_start`` (None: no file)"""
+    t_start = None
+    for monitor in sorted(run_dir.glob(f"*{Monitor.EXT}")):
+        lines = monitor.read_text().splitlines(keepends=True)
+        if len(lines) < 2:
+            continue
+        header = json.loads(lines[0][1:])
+        t_start = float(header["t_start"])
+        keep, total = lines[:2], 0
+        for row in csv.DictReader(lines[1:]):
+            total += int(row["l"])
+            if total > steps_per_env:
+                break
+            keep.append(lines[len(keep)])
+        _atomic_write(monitor, "".join(keep))
+    return t_start
+
+
+def _cut_evaluations(run_dir: Path, steps: int) -> dict[str, np.ndarray] | None:
+    path = run_dir / "evaluations.npz"
+    if not path.exists():
+        return None
+    with np.load(path) as data:
+        arrays = {key: data[key] for key in data.files}
+    keep = arrays["timesteps"] <= steps
+    return {key: value[keep] for key, value in arrays.items()}
+
+
+def _monitors(venv: VecEnv) -> list[Monitor]:
+    while isinstance(venv, VecEnvWrapper):
+        venv = venv.venv
+    found = []
+    for env in getattr(venv, "envs", []) if isinstance(venv, DummyVecEnv) else []:
+        while env is not None and not isinstance(env, Monitor):
+            env = getattr(env, "env", None)
+        if env is not None:
+            found.append(env)
+    return found
+
+
+class _PurgingTensorBoard(TensorBoardOutputFormat):
+    """SB3's TensorBoard output on an existing run folder, hiding the events at or past ``purge_step``."""
+
+    def __init__(self, folder: str, purge_step: int) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+
+        self.writer = SummaryWriter(log_dir=folder, purge_step=purge_step)
+        self._is_closed = False
+
+
+# --------------------------------------------------------------------------------------------------------------
+# The experiment manager
+# --------------------------------------------------------------------------------------------------------------
+
+
+class RunFinished(Exception):
+    """``--resume`` found the run finished."""
+
+
+class ResumableExperimentManager(ExperimentManager):
+    """
+    rl-zoo3's ExperimentManager with atomic checkpoints that carry VecNormalize statistics, a per-iteration
+    ``curve.jsonl``, ``done.json`` when the run finished, and (``resume=True``) continuation of the latest
+    run folder from its last checkpoint.
+
+    :param args: rl-zoo3's positional arguments
+    :param resume: continue the latest run of the log folder
+    :param kwargs: rl-zoo3's keyword arguments
+    """
+
+    def __init__(self, *args: Any, resume: bool = False, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.resume_from: tuple[int, dict[str, Any]] | None = None
+        self.already_done = False
+        latest = get_latest_run_id(self.log_path, self.env_name)
+        run_dir = os.path.join(self.log_path, f"{self.env_name}_{latest}")
+        if resume and latest > 0 and os.path.isdir(run_dir):
+            self.save_path = run_dir
+            self.params_path = os.path.join(run_dir, str(self.env_name))
+            self.already_done = os.path.isfile(os.path.join(run_dir, DONE_FILE))
+            self.resume_from = last_checkpoint(run_dir)
+            if self.resume_from is None and not self.already_done:  # killed before its first checkpoint
+                shutil.rmtree(run_dir)
+            elif self.resume_from is not None:
+                self.trained_agent = os.path.join(run_dir, f"rl_model_{self.resume_from[0]}_steps.zip")
+                self.continue_training = True
+
+    @property
+    def wall_offset(self) -> float:
+        return float(self.resume_from[1]["wall_s"]) if self.resume_from else 0.0
+
+    def setup_experiment(self) -> tuple[Any, dict[str, Any]] | None:
+        if self.already_done:
+            raise RunFinished(f"{self.save_path} is finished ({DONE_FILE}): nothing to resume")
+        if self.resume_from is not None:
+            steps = self.resume_from[0]
+            print(f"Resuming {self.save_path} from its checkpoint at {steps} steps")
+            _cut_curve(Path(self.save_path) / CURVE_FILE, steps)
+            self._evaluations = _cut_evaluations(Path(self.save_path), steps)
+        return super().setup_experiment()
+
+    def _preprocess_hyperparams(self, hyperparams: dict[str, Any]) -> Any:
+        policy_kwargs = hyperparams.get("policy_kwargs")
+        if isinstance(policy_kwargs, dict) and isinstance(policy_kwargs.get("activation_fn"), str):
+            hyperparams = {**hyperparams, "policy_kwargs": {**policy_kwargs, "activation_fn": activation(policy_kwargs)}}
+        return super()._preprocess_hyperparams(hyperparams)
+
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        if self.resume_from is None or eval_env or no_log:
+            return super().create_envs(n_envs, eval_env, no_log)
+        t_start = _cut_monitors(Path(self.save_path), self.resume_from[0] // n_envs)
+        self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}
+        env = super().create_envs(n_envs, eval_env, no_log)
+        for monitor in _monitors(env) if t_start is not None else []:
+            monitor.t_start = t_start  # the appended rows' wall times continue the file's
+        return env
+
+    def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
+        if self.resume_from is None or not self.resume_from[1].get("vecnormalize"):
+            return super()._maybe_normalize(env, eval_env)
+        stats = os.path.join(self.save_path, f"rl_model_vecnormalize_{self.resume_from[0]}_steps.pkl")
+        env = VecNormalize.load(stats, env)
+        if eval_env:
+            env.training, env.norm_reward = False, False
+        return env
+
+    def create_callbacks(self) -> None:
+        save_freq = self.save_freq  # in steps; rl-zoo3 divides it by n_envs for its own callback
+        self.save_freq = 0
+        super().create_callbacks()
+        self.save_freq = save_freq
+        offset = self.wall_offset
+        self.callbacks.append(CurveCallback(os.path.join(self.save_path, CURVE_FILE), wall_offset=offset))
+        if save_freq > 0:  # after the curve: the rows up to a checkpoint are on disk when it is taken
+            self.callbacks.append(ResumableCheckpoint(save_freq, self.save_path, offset, verbose=self.verbose))
+        for callback in self.callbacks:
+            if isinstance(callback, EvalCallback) and getattr(self, "_evaluations", None) is not None:
+                _restore_evaluations(callback, self._evaluations)
+
+    def learn(self, model: Any) -> None:
+        if self.resume_from is None:
+            return super().learn(model)
+        steps = self.resume_from[0]
+        for callback in self.callbacks:  # evaluation and checkpoint schedules go on where they were
+            callback.n_calls = steps // self.n_envs
+            if isinstance(callback, ResumableCheckpoint):
+                callback.last_saved = steps
+        tb_dir = self.resume_from[1].get("tensorboard_dir")
+        formats = [make_output_format("stdout", self.save_path)] if self.verbose >= 1 else []
+        if tb_dir:
+            formats.append(_PurgingTensorBoard(tb_dir, purge_step=steps))
+        model.set_logger(Logger(folder=tb_dir or self.save_path, output_formats=formats))
+        # rl-zoo3's learn, continuing the timestep count
+        kwargs: dict[str, Any] = {"reset_num_timesteps": False, "callback": self.callbacks}
+        if self.log_interval != -1:
+            kwargs["log_interval"] = self.log_interval if self.log_interval > -1 else None
+        try:
+            model.learn(max(0, self.n_timesteps - model.num_timesteps), **kwargs)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            self.callbacks[0].on_training_end()
+            model.env.close()
+
+    def save_trained_model(self, model: Any) -> None:
+        super().save_trained_model(model)
+        _atomic_write(os.path.join(self.save_path, DONE_FILE), json.dumps({"num_timesteps": int(model.num_timesteps)}))
+
+
+def _restore_evaluations(callback: EvalCallback, arrays: dict[str, np.ndarray]) -> None:
+    callback.evaluations_timesteps = [int(t) for t in arrays["timesteps"]]
+    callback.evaluations_results = [list(r) for r in arrays["results"]]
+    callback.evaluations_length = [list(r) for r in arrays["ep_lengths"]]
+    if "successes" in arrays:
+        callback.evaluations_successes = [list(r) for r in arrays["successes"]]
+    if len(arrays["results"]):
+        callback.best_mean_reward = float(np.max(np.mean(arrays["results"], axis=1)))
+
+
+def activation(policy_kwargs: dict[str, Any]) -> type:
+    """
+    The activation class a ``policy_kwargs`` mapping names by string (``"ReLU"``, ``"tanh"``...): looked up among
+    ``torch.nn``'s activation modules, never evaluated.
+
+    :raises ValueError: on a name that is not one
+    """
+    from torch import nn
+    from torch.nn.modules import activation as activations
+
+    name = str(policy_kwargs["activation_fn"]).removeprefix("nn.")
+    known = {
+        n.lower(): cls
+        for n in dir(activations)
+        if isinstance(cls := getattr(activations, n), type) and issubclass(cls, nn.Module) and cls.__module__ == activations.__name__
+    }
+    cls = known.get(name.lower())
+    if cls is None:
+        raise ValueError(f"policy_kwargs.activation_fn: {name!r} is not a torch.nn activation; known: {sorted(known)}")
+    return cls
+
+
+def run_dirs(folder: str, algo: str, env_id: str) -> list[str]:
+    """:return: run folders ``<folder>/<algo>/<env>_<n>``, by run number"""
+    from huggingface_sb3 import EnvironmentName
+
+    pattern = re.compile(rf"^{re.escape(str(EnvironmentName(env_id)))}_(\d+)$")
+    found = [(int(m.group(1)), p) for p in glob.glob(os.path.join(folder, algo, "*")) if (m := pattern.match(os.path.basename(p)))]
+    return [p for _, p in sorted(found)]

@@ -1,0 +1,209 @@
+"""Tables and plots of a sweep from its result files (``OUT/runs/*.json``): no training."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def load_results(out: Path, cell_ids: set[str] | None = None) -> list[dict[str, Any]]:
+    """
+    The result files of ``out``; with ``cell_ids``, only those of the grid's current cells (a result of an older
+    cell definition is left out; results written before cells carried a ``definition`` are all read).
+    """
+    results = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
+    if cell_ids is None:
+        return results
+    return [r for r in results if "definition" not in r or r["cell_id"] in cell_ids]
+
+
+def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: str = "return_mean") -> list[dict[str, Any]]:
+    """Per (env, label): final ``key`` (mean of the last 10 % of curve rows) and area under the curve, over seeds."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in results:
+        groups.setdefault((r["env"], r["label"]), []).append(r)
+    rows = []
+    for (env, label), runs in sorted(groups.items()):
+        finals, aucs = [], []
+        for r in runs:
+            returns = np.array([row.get(key, np.nan) for row in r["curve"]], dtype=float)
+            returns = returns[np.isfinite(returns)]
+            if returns.size == 0:
+                continue
+            tail = max(1, round(last_fraction * returns.size))
+            finals.append(returns[-tail:].mean())
+            aucs.append(returns.mean())
+        n = len(finals)
+        rows.append(
+            {
+                "env": env,
+                "label": label,
+                "seeds": n,
+                "final_return_mean": float(np.mean(finals)) if n else float("nan"),
+                "final_return_se": float(np.std(finals, ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
+                "final_return_std": float(np.std(finals, ddof=1)) if n > 1 else float("nan"),
+                "auc_mean": float(np.mean(aucs)) if n else float("nan"),
+                "auc_se": float(np.std(aucs, ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
+                "wall_s_mean": float(np.mean([r["wall_s"] for r in runs])),
+            }
+        )
+    return rows
+
+
+def _series(run: dict[str, Any], key: str) -> np.ndarray:
+    if key == "cost":  # the paper's axis: cost = −return
+        return -np.array([row["return_mean"] for row in run["curve"]], dtype=float)
+    return np.array([row.get(key, np.nan) for row in run["curve"]], dtype=float)
+
+
+def curves(
+    results: list[dict[str, Any]], env: str, key: str = "return_mean", x: str = "iteration"
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per label: x (iteration, timesteps or wall time), mean and standard error over seeds of ``key``."""
+    by_label: dict[str, list[dict[str, Any]]] = {}
+    for r in results:
+        if r["env"] == env:
+            by_label.setdefault(r["label"], []).append(r)
+    out = {}
+    for label, runs in by_label.items():
+        length = min(len(r["curve"]) for r in runs)  # runs cut to the shortest
+        stack = np.vstack([_series(r, key)[:length] for r in runs])
+        with np.errstate(all="ignore"):
+            mean = np.nanmean(stack, axis=0)
+            se = np.nanstd(stack, axis=0, ddof=1) / np.sqrt(stack.shape[0]) if stack.shape[0] > 1 else np.zeros(length)
+        xs = np.array([np.mean([r["curve"][i][x] for r in runs]) for i in range(length)], dtype=float)
+        out[label] = (xs, mean, se)
+    return out
+
+
+def write_curves_csv(results: list[dict[str, Any]], path: Path) -> None:
+    """Every per-iteration row of every run, flat: the raw material of every plot."""
+    import csv
+
+    keys = sorted({k for r in results for row in r["curve"] for k in row})
+    with open(path, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["env", "label", "seed", *keys])
+        for r in sorted(results, key=lambda r: (r["env"], r["label"], r["seed"])):
+            for row in r["curve"]:
+                writer.writerow([r["env"], r["label"], r["seed"], *[row.get(k, "") for k in keys]])
+
+
+def lambda_verdicts(rows: list[dict[str, Any]]) -> list[str]:
+    """One line per env of a λ sweep: is the λ that learns fastest (largest area under the curve) in [0.92, 0.98]?"""
+    verdicts = []
+    for env in sorted({r["env"] for r in rows}):
+        lams = [
+            (float(m.group(1)), r) for r in rows if r["env"] == env and (m := re.fullmatch(r"lambda=([0-9.]+)", r["label"]))
+        ]
+        if len(lams) < 2:
+            continue
+        best_lam, best = max(lams, key=lambda item: item[1]["auc_mean"])
+        final_lam, _ = max(lams, key=lambda item: item[1]["final_return_mean"])
+        inside = 0.92 <= best_lam <= 0.98
+        verdicts.append(
+            f"**{env}**: fastest learning (largest area under the curve) at λ = {best_lam:g} "
+            f"({best['auc_mean']:.1f} ± {best['auc_se']:.1f}), {'inside' if inside else 'outside'} the paper's "
+            f"[0.92, 0.98]; best final return at λ = {final_lam:g}."
+        )
+    return verdicts
+
+
+METRIC_LABELS = {
+    "return_mean": "return",
+    "cost": "cost = −return (the paper's axis)",
+    "x_velocity_mean": "forward velocity (m/s)",
+    "explained_variance": "explained variance of V_old",
+    "eval_return_mean": "evaluation return (deterministic)",
+}
+
+
+def _lambda_of(label: str) -> float | None:
+    match = re.fullmatch(r"lambda=([0-9.]+)", label)
+    return float(match.group(1)) if match else None
+
+
+def _label_order(label: str) -> tuple[int, float, str]:
+    lam = _lambda_of(label)
+    return (0, lam, label) if lam is not None else (1, 0.0, label)
+
+
+def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
+    """λ variants on one colour scale (ordered by λ), everything else in dashed distinct colours."""
+    import matplotlib.pyplot as plt
+
+    lams = sorted(lam for label in labels if (lam := _lambda_of(label)) is not None)
+    scale = plt.get_cmap("viridis")
+    others = iter(["black", "tab:red", "tab:orange", "tab:gray", "tab:purple", "tab:brown"])
+    styles: dict[str, tuple[Any, str]] = {}
+    for label in labels:
+        lam = _lambda_of(label)
+        if lam is not None:
+            styles[label] = (scale(lams.index(lam) / max(1, len(lams) - 1) * 0.9), "-")
+        else:
+            styles[label] = (next(others, "tab:gray"), "--" if len(lams) else "-")
+    return styles
+
+
+def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration", suffix: str = "") -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from sweep_grid import cells
+
+    ids = {c.cell_id for c in cells(grid)}
+    results = load_results(out, ids)
+    if not results:
+        print(f"no results in {out / 'runs'}")
+        return 1
+    current = sum(r["cell_id"] in ids for r in results)
+    if all("definition" in r for r in results) and current < len(ids):
+        print(f"{current}/{len(ids)} done: the sweep is incomplete, the table covers the finished cells")
+    key = grid.get("summary_metric", "return_mean")
+    rows = summarise(results, key=key)
+    what = METRIC_LABELS.get(key, key)
+    lines = [
+        f"Metric: {what} (`{key}`); final = mean of the last 10 % of each run's curve; spread over seeds.",
+        "",
+        "| env | variant | seeds | final (mean ± s.e.) | final (mean ± std) | area under curve (mean ± s.e.) "
+        "| wall s per run |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['env']} | {r['label']} | {r['seeds']} | {r['final_return_mean']:.1f} ± {r['final_return_se']:.1f} "
+            f"| {r['final_return_mean']:.1f} ± {r['final_return_std']:.1f} | {r['auc_mean']:.1f} ± {r['auc_se']:.1f} "
+            f"| {r['wall_s_mean']:.0f} |"
+        )
+    lines += ["", *lambda_verdicts(rows)]
+    table = "\n".join(lines)
+    (out / "summary.md").write_text(table + "\n")
+    (out / "summary.json").write_text(json.dumps(rows, indent=1))
+    write_curves_csv(results, out / "curves.csv")
+    print(table)
+    for env in sorted({r["env"] for r in results}):
+        fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.5), squeeze=False)
+        for ax, metric in zip(axes[0], metrics, strict=True):
+            series = curves(results, env, metric, x)
+            styles = _styles(sorted(series))
+            for label, (xs, mean, se) in sorted(series.items(), key=lambda item: _label_order(item[0])):
+                if np.all(np.isnan(mean)):
+                    continue
+                color, linestyle = styles[label]
+                ax.plot(xs, mean, label=label, color=color, linestyle=linestyle)
+                ax.fill_between(xs, mean - se, mean + se, alpha=0.15, color=color)
+            ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} (mean ± s.e.)")
+            ax.set_xlabel({"iteration": "policy iteration", "timesteps": "timesteps", "wall_s": "wall time (s)"}[x])
+            ax.grid(alpha=0.3)
+        axes[0][0].legend(fontsize=7)
+        fig.suptitle(f"{grid.get('name', '')}: {env}")
+        fig.tight_layout()
+        fig.savefig(out / f"curves_{re.sub(r'[^A-Za-z0-9]+', '_', env)}{suffix}.png", dpi=90)
+        plt.close(fig)
+    return 0

@@ -46,9 +46,9 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from sweep_grid import CellFailed, cells, child_preexec, finished, load_grid, run_cell  # noqa: E402
-from sweep_report import report  # noqa: E402
-from sweep_store import CellStore  # noqa: E402
+from sweep_grid import CellFailed, cells, child_preexec, finished, load_grid, run_cell
+from sweep_report import report
+from sweep_store import CellStore
 
 
 def _decide(cell_id: str, attempt: Any, store: CellStore, retry: bool) -> int | str:
@@ -113,7 +113,9 @@ def work(grid: dict[str, Any], out: Path, store: CellStore, retry_failed: bool =
         n_done = len(finished(out) & {c.cell_id for c in todo})
         elapsed = time.perf_counter() - start
         eta = elapsed / ran * (total - n_done) if ran else float("nan")
-        print(f"[{n_done}/{total}] {cell.cell_id}  elapsed {elapsed:.0f} s, ETA {eta:.0f} s (worker {os.getpid()})", flush=True)
+        print(
+            f"[{n_done}/{total}] {cell.cell_id}  elapsed {elapsed:.0f} s, ETA {eta:.0f} s (worker {os.getpid()})", flush=True
+        )
     return _summary(total, len(finished(out) & {c.cell_id for c in todo}), failed)
 
 
@@ -189,7 +191,9 @@ def main(argv: list[str] | None = None) -> int:
     run_p.add_argument("--study-name", default=None, help="name of the sweep in the storage (default sweep-<name>)")
     run_p.add_argument("--retry-failed", action="store_true", help="run the cells that failed before once more")
     run_p.add_argument("--heartbeat", type=float, default=10.0, help="seconds between heartbeats of a running cell")
-    run_p.add_argument("--stale", type=float, default=120.0, help="seconds without heartbeat before another host's cell is taken over")
+    run_p.add_argument(
+        "--stale", type=float, default=120.0, help="seconds without heartbeat before another host's cell is taken over"
+    )
     rep_p = sub.add_parser("report", help="tables and plots from the finished runs")
     rep_p.add_argument("grid")
     rep_p.add_argument("--out", required=True)

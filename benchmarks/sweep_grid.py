@@ -372,7 +372,7 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     else:
         run_dir = run_train(cell, grid, folder)
         curve = zoo_curve(cell, run_dir)
-    if not curve or curve[-1]["timesteps"] < cell.n_timesteps and not cell.eval:
+    if not curve or (curve[-1]["timesteps"] < cell.n_timesteps and not cell.eval):
         raise CellFailed(f"the run ended at {curve[-1]['timesteps'] if curve else 0} of {cell.n_timesteps} steps")
     result = {
         "cell_id": cell.cell_id,

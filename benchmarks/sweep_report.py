@@ -154,7 +154,6 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
     from sweep_grid import cells
 
     ids = {c.cell_id for c in cells(grid)}

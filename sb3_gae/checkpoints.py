@@ -181,9 +181,7 @@ class CurveCallback(BaseCallback):
         if self.pending is None:
             return
         values = self.model.logger.name_to_value
-        self.pending.update(
-            {k[len("train/") :]: float(v) for k, v in values.items() if k.startswith("train/") and _number(v)}
-        )
+        self.pending.update({k[len("train/") :]: float(v) for k, v in values.items() if k.startswith("train/") and _number(v)})
         with open(self.path, "a", encoding="utf-8") as f:
             f.write(json.dumps(self.pending) + "\n")
         self.pending = None
@@ -289,6 +287,7 @@ class ResumableExperimentManager(ExperimentManager):
     def __init__(self, *args: Any, resume: bool = False, **kwargs: Any) -> None:
         super().__init__(*args, **kwargs)
         self.resume_from: tuple[int, dict[str, Any]] | None = None
+        self._evaluations: dict[str, np.ndarray] | None = None
         self.already_done = False
         latest = get_latest_run_id(self.log_path, self.env_name)
         run_dir = os.path.join(self.log_path, f"{self.env_name}_{latest}")
@@ -329,8 +328,9 @@ class ResumableExperimentManager(ExperimentManager):
         t_start = _cut_monitors(Path(self.save_path), self.resume_from[0] // n_envs)
         self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}
         env = super().create_envs(n_envs, eval_env, no_log)
-        for monitor in _monitors(env) if t_start is not None else []:
-            monitor.t_start = t_start  # the appended rows' wall times continue the file's
+        if t_start is not None:
+            for monitor in _monitors(env):
+                monitor.t_start = t_start  # the appended rows' wall times continue the file's
         return env
 
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
@@ -351,9 +351,10 @@ class ResumableExperimentManager(ExperimentManager):
         self.callbacks.append(CurveCallback(os.path.join(self.save_path, CURVE_FILE), wall_offset=offset))
         if save_freq > 0:  # after the curve: the rows up to a checkpoint are on disk when it is taken
             self.callbacks.append(ResumableCheckpoint(save_freq, self.save_path, offset, verbose=self.verbose))
+        evaluations = self._evaluations
         for callback in self.callbacks:
-            if isinstance(callback, EvalCallback) and getattr(self, "_evaluations", None) is not None:
-                _restore_evaluations(callback, self._evaluations)
+            if isinstance(callback, EvalCallback) and evaluations is not None:
+                _restore_evaluations(callback, evaluations)
 
     def learn(self, model: Any) -> None:
         if self.resume_from is None:
@@ -409,7 +410,9 @@ def activation(policy_kwargs: dict[str, Any]) -> type:
     known = {
         n.lower(): cls
         for n in dir(activations)
-        if isinstance(cls := getattr(activations, n), type) and issubclass(cls, nn.Module) and cls.__module__ == activations.__name__
+        if isinstance(cls := getattr(activations, n), type)
+        and issubclass(cls, nn.Module)
+        and cls.__module__ == activations.__name__
     }
     cls = known.get(name.lower())
     if cls is None:
@@ -422,5 +425,7 @@ def run_dirs(folder: str, algo: str, env_id: str) -> list[str]:
     from huggingface_sb3 import EnvironmentName
 
     pattern = re.compile(rf"^{re.escape(str(EnvironmentName(env_id)))}_(\d+)$")
-    found = [(int(m.group(1)), p) for p in glob.glob(os.path.join(folder, algo, "*")) if (m := pattern.match(os.path.basename(p)))]
+    found = [
+        (int(m.group(1)), p) for p in glob.glob(os.path.join(folder, algo, "*")) if (m := pattern.match(os.path.basename(p)))
+    ]
     return [p for _, p in sorted(found)]

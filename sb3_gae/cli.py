@@ -115,7 +115,7 @@ def _zoo_train(argv: list[str], resume: bool) -> int:
     from sb3_gae.checkpoints import ResumableExperimentManager, RunFinished
 
     saved = rl_zoo3.train.ExperimentManager
-    rl_zoo3.train.ExperimentManager = functools.partial(ResumableExperimentManager, resume=resume)  # type: ignore[misc]
+    rl_zoo3.train.ExperimentManager = functools.partial(ResumableExperimentManager, resume=resume)  # type: ignore[misc,assignment]
     try:
         _run_with_argv(rl_zoo3.train.train, "sb3-gae train", argv)
     except RunFinished as e:
@@ -193,6 +193,22 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
         help="keyword arguments of the env constructor, key:value with Python-literal values (not evaluated)",
     )
     parser.add_argument("--device", help="PyTorch device (cpu, cuda, auto)", default="auto", type=str)
+    parser.add_argument(
+        "--trust-config",
+        action="store_true",
+        default=False,
+        help="let the run's config.yml name env wrappers (env_wrapper, vec_env_wrapper), which are imported and run",
+    )
+
+
+def _no_display() -> str | None:
+    """Why no window can be opened here (Linux without X11 or Wayland), or None."""
+    if not sys.platform.startswith("linux") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"):
+        return None
+    return (
+        "no display to open a window on (DISPLAY and WAYLAND_DISPLAY are unset); pass --no-render to run the agent "
+        "headless, or record it with `sb3-gae record-video` (MUJOCO_GL=egl)"
+    )
 
 
 def _deterministic(args: argparse.Namespace) -> bool:
@@ -221,6 +237,10 @@ def enjoy(argv: Sequence[str]) -> int:
     parser.add_argument("--verbose", help="verbose mode (0: no output, 1: INFO)", default=1, type=int)
     parser.add_argument("-P", "--progress", action="store_true", default=False, help="show a progress bar")
     args = parser.parse_args(argv)
+    problem = None if args.no_render else _no_display()
+    if problem is not None:  # before any window is made: GLFW aborts the process (SIGABRT) without a display
+        print(f"sb3-gae enjoy: {problem}", file=sys.stderr)
+        return 2
 
     import numpy as np
     import torch as th
@@ -247,6 +267,7 @@ def enjoy(argv: Sequence[str]) -> int:
             render_mode=None if args.no_render else "human",
             log_dir=args.reward_log or None,
             device=args.device,
+            trust_config=args.trust_config,
         )
     except (ZooConfigError, ValueError, AssertionError) as e:
         print(f"sb3-gae enjoy: {e}", file=sys.stderr)
@@ -325,6 +346,7 @@ def record_video(argv: Sequence[str]) -> int:
             env_kwargs=_parse_kv(args.env_kwargs, "--env-kwargs"),
             render_mode="rgb_array",
             device=args.device,
+            trust_config=args.trust_config,
         )
     except (ZooConfigError, ValueError, AssertionError) as e:
         print(f"sb3-gae record-video: {e}", file=sys.stderr)

@@ -16,6 +16,8 @@ import glob
 import inspect
 import os
 import re
+import shutil
+import tempfile
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -522,7 +524,7 @@ def literal_value(text: str) -> Any:
 
 
 def saved_hyperparams(
-    stats_path: str, norm_reward: bool = False, test_mode: bool = False
+    stats_path: str, norm_reward: bool = False, test_mode: bool = False, trust_config: bool = False
 ) -> tuple[dict[str, Any], str | None]:
     """
     Safe counterpart of ``rl_zoo3.utils.get_saved_hyperparams``: read a run's ``config.yml`` with
@@ -531,8 +533,11 @@ def saved_hyperparams(
     :param stats_path: the run's ``<env>`` sub-folder (where ``config.yml`` and ``vecnormalize.pkl`` are)
     :param norm_reward: keep reward normalization when testing
     :param test_mode: whether the environment is for testing (then ``norm_reward`` applies)
+    :param trust_config: allow the wrappers the config names (``env_wrapper``, ``vec_env_wrapper``), which rl-zoo3
+        imports and calls; without it such a config is refused. ``callback`` is dropped (not needed to act).
     :return: the hyperparameters with ``normalize`` and ``normalize_kwargs`` filled in, and the stats path
         (None when the folder does not exist)
+    :raises ZooConfigError: on a config that names code to import without ``trust_config``
     """
     hyperparams: dict[str, Any] = {}
     if not os.path.isdir(stats_path):
@@ -543,6 +548,13 @@ def saved_hyperparams(
         if not isinstance(loaded, dict):
             raise ZooConfigError(f"{config_file}: expected a mapping, got {type(loaded).__name__}")
         hyperparams = loaded
+        hyperparams.pop("callback", None)  # training callbacks: never imported to act
+        named = {key: hyperparams[key] for key in ("env_wrapper", "vec_env_wrapper") if hyperparams.get(key)}
+        if named and not trust_config:
+            raise ZooConfigError(
+                f"{config_file} names {named}: Python code that would be imported and run to build the env; "
+                "pass --trust-config if you trust this run folder"
+            )
         hyperparams["normalize"] = hyperparams.get("normalize", False)
     else:
         hyperparams["normalize"] = os.path.isfile(os.path.join(stats_path, "obs_rms.pkl"))
@@ -611,6 +623,7 @@ def load_trained_agent(
     render_mode: str | None = None,
     log_dir: str | None = None,
     device: str = "auto",
+    trust_config: bool = False,
 ) -> tuple[BaseAlgorithm, VecEnv, str, str]:
     """
     Load a model trained by ``sb3-gae train`` (or rl-zoo3's train) with its test environment: rl-zoo3's
@@ -631,7 +644,11 @@ def load_trained_agent(
     :param render_mode: ``"rgb_array"``, ``"human"`` or None
     :param log_dir: where a Monitor writes the test episodes (None: nowhere)
     :param device: torch device of the model
+    :param trust_config: let the run's ``config.yml`` name env wrappers to import (see :func:`saved_hyperparams`)
     :return: model, test environment, name prefix (for videos), run folder
+
+    A checkpoint (``load_checkpoint``, ``load_last_checkpoint``) is loaded with the VecNormalize statistics saved
+    with it (``rl_model_vecnormalize_<steps>_steps.pkl``), not with those of the end of the run.
     """
     from huggingface_sb3 import EnvironmentName
     from rl_zoo3.exp_manager import ExperimentManager
@@ -649,22 +666,29 @@ def load_trained_agent(
         load_last_checkpoint,
     )
     stats_path = os.path.join(log_path, env_name)
-    hyperparams, maybe_stats_path = saved_hyperparams(stats_path, norm_reward=norm_reward, test_mode=True)
+    hyperparams, maybe_stats_path = saved_hyperparams(
+        stats_path, norm_reward=norm_reward, test_mode=True, trust_config=trust_config
+    )
     kwargs = saved_env_kwargs(stats_path, hyperparams)
     kwargs.update(env_kwargs or {})
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
-    env = create_test_env(
-        env_name.gym_id,
-        n_envs=n_envs,
-        stats_path=maybe_stats_path,
-        seed=seed,
-        log_dir=log_dir,
-        should_render=False,  # render_mode is set above when wanted
-        hyperparams=hyperparams,
-        env_kwargs=kwargs,
-        vec_env_cls=ExperimentManager.default_vec_env_cls,
-    )
+    checkpoint_stats = re.sub(r"rl_model_(\d+)_steps\.zip$", r"rl_model_vecnormalize_\1_steps.pkl", model_path)
+    with tempfile.TemporaryDirectory() as tmp:
+        if hyperparams.get("normalize") and checkpoint_stats != model_path and os.path.isfile(checkpoint_stats):
+            shutil.copy(checkpoint_stats, os.path.join(tmp, "vecnormalize.pkl"))  # rl-zoo3 reads that name
+            maybe_stats_path = tmp
+        env = create_test_env(
+            env_name.gym_id,
+            n_envs=n_envs,
+            stats_path=maybe_stats_path,
+            seed=seed,
+            log_dir=log_dir,
+            should_render=False,  # render_mode is set above when wanted
+            hyperparams=hyperparams,
+            env_kwargs=kwargs,
+            vec_env_cls=ExperimentManager.default_vec_env_cls,
+        )
     # rl-zoo3's enjoy does the same: schedules are not needed to act, and old pickles may not load
     custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     load_kwargs: dict[str, Any] = {"seed": seed}

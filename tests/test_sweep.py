@@ -1,54 +1,135 @@
-"""The sweep runner on a tiny grid: per-run results, resume after a kill, two workers on one journal, report."""
+"""The sweep runner: grids as data, whole-definition cell ids, write-once results, claims, and an end-to-end run."""
+
+from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
-from collections import Counter
-from pathlib import Path
+from dataclasses import replace
 
 import pytest
-
-SWEEP = str(Path(__file__).resolve().parents[1] / "benchmarks" / "sweep.py")
-GRID = """\
-name: tiny
-envs: [CartPole-v1]
-n_timesteps: {steps}
-seeds: 2
-variants:
-  - {{label: "lambda=0", algo: gae_trpo, params: {{gae_lambda: 0.0, n_steps: 64}}}}
-  - {{label: "lambda=1", algo: gae_trpo, params: {{gae_lambda: 1.0, n_steps: 64}}}}
-"""
+import yaml
+from sweep_grid import cells, load_grid, train_command, write_result, zoo_entry
+from sweep_helpers import SWEEP, results, run, started, sweep_args, write_grid
+from sweep_store import CellStore, pid_alive
 
 
-def write_grid(tmp_path, steps=256):
-    path = tmp_path / "grid.yml"
-    path.write_text(GRID.format(steps=steps))
-    return path
+def test_cell_id_hashes_the_whole_definition(tmp_path):
+    grid = load_grid(write_grid(tmp_path / "g.yml", seeds=1, lambdas=(1.0,)))
+    (cell,) = cells(grid)
+    changes = {
+        "n_timesteps": 1024,
+        "n_envs": 2,
+        "env_kwargs": {"max_episode_steps": 100},
+        "eval": {"freq": 1000, "episodes": 2},
+        "params": {"gae_lambda": 1.0, "n_steps": 128},
+        "seed": 7,
+        "env": "Acrobot-v1",
+        "algo": "trpo",
+    }
+    ids = {cell.cell_id} | {replace(cell, **{field: value}).cell_id for field, value in changes.items()}
+    assert len(ids) == 1 + len(changes)  # every field of the definition makes a new cell
+    assert replace(cell, params=dict(cell.params)).cell_id == cell.cell_id  # and nothing else does
 
 
-def sweep(*args, **kwargs):
-    return subprocess.run([sys.executable, SWEEP, *map(str, args)], capture_output=True, text=True, timeout=300, **kwargs)
+@pytest.mark.parametrize(
+    "params, match",
+    [
+        ({"gamma:__import__('os').system('touch PWNED') or 0.99#": 0.9}, "must be a Python identifier"),
+        ({"policy_kwargs": "dict(net_arch=[8])"}, "would evaluate this string"),
+        ({"normalize": "__import__('os')"}, "would evaluate this string"),
+        ({"env_wrapper": "os.system"}, "names Python code"),
+        ({"callback": "x.Y"}, "names Python code"),
+        ({"policy": "evil.module.Policy"}, "policy alias"),
+        ({"policy_kwargs": {"net arch": [8]}}, "must be a Python identifier"),
+    ],
+)
+def test_grid_is_data_only(tmp_path, params, match):
+    path = tmp_path / "g.yml"
+    path.write_text(yaml.safe_dump({"name": "x", "envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
+        {"label": "a", "algo": "gae_trpo", "params": params}]}))  # fmt: skip
+    with pytest.raises(ValueError, match=match):
+        load_grid(path)
 
 
-def started(out):
-    return Counter(line.split()[0] for line in (out / "started.log").read_text().splitlines())
+def test_values_reach_the_zoo_as_data(tmp_path):
+    """The generated -conf YAML holds the grid's values as plain data, exactly; nothing is passed to -params."""
+    grid = load_grid(write_grid(tmp_path / "g.yml", seeds=1, lambdas=(0.5,), extra="env_kwargs: {max_episode_steps: 50}\n"))
+    (cell,) = cells(grid)
+    command = train_command(cell, grid, tmp_path / "cell")
+    assert "-params" not in command and "--resume" in command
+    conf = yaml.safe_load((tmp_path / "cell" / "conf.yml").read_text())
+    assert conf == {"CartPole-v1": zoo_entry(cell)}
+    assert conf["CartPole-v1"] == {
+        "policy": "MlpPolicy",
+        "n_timesteps": 512,
+        "env_kwargs": {"max_episode_steps": 50},
+        "gae_lambda": 0.5,
+        "n_steps": 64,
+    }
 
 
+def test_zoo_variant_starts_from_the_zoo_entry(tmp_path):
+    from sb3_gae.zoo import hyperparams_file, load_hyperparams_file
+
+    path = tmp_path / "g.yml"
+    path.write_text(yaml.safe_dump({"envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
+        {"label": "z", "algo": "zoo:gae_trpo", "params": {"gae_lambda": 0.5}}]}))  # fmt: skip
+    (cell,) = cells(load_grid(path))
+    ours = load_hyperparams_file(hyperparams_file("gae_trpo"))["CartPole-v1"]
+    assert zoo_entry(cell) == {**ours, "n_timesteps": 64, "gae_lambda": 0.5}
+
+
+def test_results_are_written_once(tmp_path):
+    assert write_result(tmp_path, {"cell_id": "c", "curve": [1]})
+    assert not write_result(tmp_path, {"cell_id": "c", "curve": [2]})  # a duplicate never overwrites
+    assert json.loads((tmp_path / "runs" / "c.json").read_text())["curve"] == [1]
+    assert os.listdir(tmp_path / "runs") == ["c.json"]  # no temporary file left
+
+
+def test_claims_are_exclusive_and_stale_ones_detected(tmp_path):
+    store = CellStore(f"journal:{tmp_path / 'j'}", "s", stale_s=0.3)
+    other = CellStore(f"journal:{tmp_path / 'j'}", "s", stale_s=0.3)
+    sid = store.claim("cell", 0)
+    assert sid is not None and other.claim("cell", 0) is None  # one owner per attempt
+    (attempt,) = other.latest().values()
+    assert attempt.state == "running" and attempt.attrs["pid"] == os.getpid() and not other.stale(attempt)
+    # a dead process on this host: stale at once
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    store.set(sid, pid=int(dead.stdout))
+    assert not pid_alive(int(dead.stdout), None) and other.stale(other.latest()["cell"])
+    # another host: stale once its heartbeat has not moved for stale_s, as seen by the observer
+    store.set(sid, host="elsewhere", beat=1)
+    assert not other.stale(other.latest()["cell"])
+    time.sleep(0.4)
+    assert other.stale(other.latest()["cell"])
+    store.set(sid, beat=2)
+    assert not other.stale(other.latest()["cell"])  # it beat again: alive
+
+
+def test_bad_grid_refused(tmp_path):
+    path = tmp_path / "g.yml"
+    path.write_text("envs: [CartPole-v1]\nn_timesteps: 64\nvariants: [{label: a, algo: gae_trpo, params: {'a b': 1}}]\n")
+    proc = run(sweep_args(path, tmp_path / "out"))
+    assert proc.returncode == 2 and "must be a Python identifier" in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
 def test_results_per_run_and_report(tmp_path):
-    grid, out = write_grid(tmp_path), tmp_path / "out"
-    proc = sweep("run", grid, "--out", out, "--workers", "2")
-    assert proc.returncode == 0, proc.stderr
-    assert "[4/4]" in proc.stdout and "ETA" in proc.stdout
-    results = [json.loads(p.read_text()) for p in (out / "runs").glob("*.json")]
-    assert len(results) == 4
-    for r in results:
+    grid, out = write_grid(tmp_path / "grid.yml", steps=256), tmp_path / "out"
+    proc = run(sweep_args(grid, out, "--workers", "2"))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "[4/4]" in proc.stdout and "ETA" in proc.stdout and "4/4 done" in proc.stdout
+    found = list(results(out).values())
+    assert len(found) == 4
+    for r in found:
         assert r["curve"] and r["curve"][-1]["timesteps"] == 256
-        assert {"versions", "hardware", "command", "wall_s"} <= set(r)
-    assert {(r["label"], r["seed"]) for r in results} == {(f"lambda={lam}", s) for lam in (0, 1) for s in (0, 1)}
-    rep = sweep("report", grid, "--out", out)
+        assert {"versions", "hardware", "command", "wall_s", "definition"} <= set(r)
+    assert {(r["label"], r["seed"]) for r in found} == {(f"lambda={lam}", s) for lam in (0, 1) for s in (0, 1)}
+    rep = run([sys.executable, SWEEP, "report", str(grid), "--out", str(out)])
     assert rep.returncode == 0, rep.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert {row["label"] for row in summary} == {"lambda=0", "lambda=1"}
@@ -56,52 +137,15 @@ def test_results_per_run_and_report(tmp_path):
     assert (out / "curves_CartPole_v1.png").stat().st_size > 1000
     best = max(summary, key=lambda row: row["auc_mean"])["label"].split("=")[1]
     assert f"at λ = {best} " in (out / "summary.md").read_text()  # the verdict names the fastest λ
-    # a second run finds everything done and runs nothing
-    again = sweep("run", grid, "--out", out)
-    assert "4 already finished, 0 to go" in again.stdout
+    again = run(sweep_args(grid, out))
+    assert "4 already finished, 0 to go" in again.stdout and again.returncode == 0
     assert sum(started(out).values()) == 4
 
 
-def test_killed_sweep_resumes_without_repeating(tmp_path):
-    grid, out = write_grid(tmp_path, steps=1024), tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, SWEEP, "run", str(grid), "--out", str(out)], stdout=subprocess.DEVNULL)
-    deadline = time.time() + 240
-    while time.time() < deadline and len(list((out / "runs").glob("*.json")) if (out / "runs").exists() else []) < 1:
-        time.sleep(0.1)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    first = {p.name: p.read_text() for p in (out / "runs").glob("*.json")}
-    assert 1 <= len(first) < 4
-    resumed = sweep("run", grid, "--out", out)
-    assert resumed.returncode == 0, resumed.stderr
-    assert f"{len(first)} already finished" in resumed.stdout
-    final = {p.name: p.read_text() for p in (out / "runs").glob("*.json")}
-    assert len(final) == 4
-    assert all(final[name] == text for name, text in first.items())  # finished runs untouched
-    counts = started(out)
-    assert all(counts[Path(name).stem] == 1 for name in first)  # and never started again
-    # a killed run can leave at most a hidden temp file, never a partial result
-    assert all(json.loads(text)["curve"][-1]["timesteps"] == 1024 for text in final.values())
-
-
-def test_two_workers_share_a_journal(tmp_path):
-    pytest.importorskip("optuna")
-    grid, out = write_grid(tmp_path), tmp_path / "out"
-    journal = tmp_path / "sweep.journal"
-    args = [sys.executable, SWEEP, "run", str(grid), "--out", str(out), "--storage", f"journal:{journal}"]
-    workers = [subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
-    outputs = [w.communicate(timeout=300) for w in workers]
-    assert all(w.returncode == 0 for w in workers), [o[1][-2000:] for o in outputs]
-    counts = started(out)
-    assert len(counts) == 4 and set(counts.values()) == {1}  # every cell ran exactly once
-    pids = {line.split()[1] for line in (out / "started.log").read_text().splitlines()}
-    assert len(pids) == 2  # and the work was split between the two workers
-    import optuna
-
-    study = optuna.load_study(
-        study_name="sweep-tiny",
-        storage=optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(journal))),
-    )
-    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
-    assert sorted(t.params["cell"] for t in complete) == sorted(counts)
-    assert os.path.exists(out / "runs")
+@pytest.mark.slow
+def test_incomplete_sweep_says_k_of_n(tmp_path):
+    grid, out = write_grid(tmp_path / "grid.yml", steps=128, seeds=1, lambdas=(1.0,)), tmp_path / "out"
+    assert run(sweep_args(grid, out)).returncode == 0
+    write_grid(grid, steps=128, seeds=2, lambdas=(1.0,))
+    rep = run([sys.executable, SWEEP, "report", str(grid), "--out", str(out)])
+    assert rep.returncode == 0 and "1/2 done" in rep.stdout

@@ -1,0 +1,167 @@
+"""
+The sweep contract of issue 17, one test per scenario of its table: real sweep processes, killed by their pid
+with SIGKILL, on a journal file and on a real PostgreSQL server (started here from the Debian package).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from sweep_helpers import (
+    alive,
+    assert_whole_curves,
+    checkpoints,
+    descendants,
+    kill,
+    postgres_server,
+    results,
+    run,
+    start,
+    started,
+    sweep_args,
+    wait_for,
+    write_grid,
+)
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def postgres():
+    yield from postgres_server()
+
+
+@pytest.fixture(params=["journal", "postgres"])
+def storage(request, tmp_path):
+    """``--storage`` value and study name, unique per test (the PostgreSQL server is shared by the module)."""
+    name = f"t{time.time_ns()}"
+    if request.param == "journal":
+        return ["--storage", f"journal:{tmp_path / 'sweep.journal'}", "--study-name", name]
+    return ["--storage", request.getfixturevalue("postgres"), "--study-name", name]
+
+
+def test_killed_worker_is_taken_over_and_resumed(tmp_path, storage):
+    """2 workers, one killed with SIGKILL mid-cell, one restarted: every cell finished once, the killed one resumed."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=2048, seeds=1, lambdas=(0.0, 0.5, 1.0)), tmp_path / "out"
+    args = sweep_args(grid, out, *storage)
+    first = start(args, tmp_path / "w1.log")
+    wait_for(lambda: checkpoints(out), what="a first checkpoint")
+    second = start(args, tmp_path / "w2.log")
+    children = descendants(first.pid)
+    kill(first)
+    wait_for(lambda: not any(alive(pid) for pid in children), timeout=10, what="the killed worker's training to die")
+    restarted = run(args)
+    assert restarted.returncode == 0, restarted.stdout + restarted.stderr
+    assert second.wait(timeout=300) == 0, (tmp_path / "w2.log").read_text()
+    assert "3/3 done" in restarted.stdout
+    counts = started(out)
+    assert len(results(out)) == 3 and len(counts) == 3
+    killed = [cell for cell, n in counts.items() if n == 2]
+    assert len(killed) == 1 and sum(counts.values()) == 4  # only the killed cell started twice
+    train_log = (out / "cells" / killed[0] / "train.log").read_text()
+    assert "from its checkpoint at" in train_log  # continued, not started over
+    assert_whole_curves(out, 64, 2048)  # no gap and no double count in the resumed curve
+
+
+def test_worker_killed_while_claiming(tmp_path, storage):
+    """The worker that first touched the study killed at once, and a claim left half-written: the others finish."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=256, seeds=1), tmp_path / "out"
+    args = sweep_args(grid, out, *storage, "--stale", "3", "--heartbeat", "0.5")
+    from sweep_grid import cells, load_grid
+    from sweep_store import CellStore
+
+    ids = sorted(c.cell_id for c in cells(load_grid(grid)))
+    store = CellStore(storage[1], storage[3])
+    store.storage.create_new_study([__import__("optuna").study.StudyDirection.MINIMIZE], f"{store.prefix}{ids[0]}#0")
+    first = start(args, tmp_path / "w1.log")
+    wait_for(lambda: len(store.latest()) == 2, what="the first worker's claim")
+    kill(first)
+    restarted = run(args)
+    assert restarted.returncode == 0, restarted.stdout + restarted.stderr
+    assert "2/2 done" in restarted.stdout
+    assert sorted(results(out)) == ids
+    assert {a.k for a in store.latest().values()} == {1}  # both claims were taken over
+
+
+def test_grid_grows(tmp_path, storage):
+    """3 → 4 seeds after the study exists: the new cells are run, the old ones are not."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=128, seeds=1), tmp_path / "out"
+    assert run(sweep_args(grid, out, *storage)).returncode == 0
+    before = started(out)
+    write_grid(grid, steps=128, seeds=2)
+    grown = run(sweep_args(grid, out, *storage))
+    assert grown.returncode == 0, grown.stdout + grown.stderr
+    assert "4 runs, 2 already finished, 2 to go" in grown.stdout and "4/4 done" in grown.stdout
+    after = started(out)
+    assert len(after) == 4 and set(after.values()) == {1} and set(before) < set(after)
+
+
+def test_changed_definition_is_a_new_cell(tmp_path):
+    """n_timesteps changed: the old results are not reported as the new cells'; the new cells run."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=128, seeds=1, lambdas=(1.0,)), tmp_path / "out"
+    assert run(sweep_args(grid, out)).returncode == 0
+    write_grid(grid, steps=192, seeds=1, lambdas=(1.0,))
+    again = run(sweep_args(grid, out))
+    assert again.returncode == 0, again.stdout + again.stderr
+    assert "1 runs, 0 already finished, 1 to go" in again.stdout
+    steps = sorted(r["curve"][-1]["timesteps"] for r in results(out).values())
+    assert steps == [128, 192]
+    report = run([*sweep_args(grid, out)[:2], "report", str(grid), "--out", str(out)])
+    assert report.returncode == 0 and json.loads((out / "summary.json").read_text())[0]["seeds"] == 1
+
+
+def test_local_parent_killed_leaves_no_orphans(tmp_path):
+    """A local sweep of 2 workers, its parent killed: the workers and their trainings die; a restart finishes once."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=2048, seeds=1), tmp_path / "out"
+    parent = start(sweep_args(grid, out, "--workers", "2"), tmp_path / "parent.log")
+    wait_for(lambda: len(checkpoints(out)) >= 2, what="both workers training")
+    family = descendants(parent.pid)
+    assert len(family) >= 4  # 2 workers, each with its sb3-gae train
+    kill(parent)
+    wait_for(lambda: not any(alive(pid) for pid in family), timeout=10, what="every worker and training to die")
+    restarted = run(sweep_args(grid, out, "--workers", "2"))
+    assert restarted.returncode == 0, restarted.stdout + restarted.stderr
+    assert len(results(out)) == 2 and set(started(out).values()) == {2}
+    assert_whole_curves(out, 64, 2048)
+
+
+def test_two_local_sweeps_on_one_out(tmp_path):
+    """The second local sweep on the same --out is refused with a pointer to the journal; nothing runs twice."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=256, seeds=1), tmp_path / "out"
+    first = start(sweep_args(grid, out), tmp_path / "first.log")
+    wait_for(lambda: (out / ".sweep.lock").exists() and (out / ".sweep.lock").read_text().strip(), what="the lock")
+    second = run(sweep_args(grid, out))
+    assert second.returncode == 2
+    assert f"pid {first.pid}" in second.stderr and "--storage journal:" in second.stderr
+    assert first.wait(timeout=300) == 0
+    assert len(results(out)) == 2 and set(started(out).values()) == {1}
+
+
+def test_bad_cell_is_recorded_and_the_sweep_goes_on(tmp_path, storage):
+    """A misspelled hyperparameter fails its cell alone; exit 1 naming it; a restart does not repeat the good cells."""
+    grid = tmp_path / "grid.yml"
+    write_grid(grid, steps=128, seeds=1)
+    grid.write_text(grid.read_text() + '  - {label: "typo", algo: gae_trpo, params: {gae_lamda: 0.9}}\n')
+    out = tmp_path / "out"
+    proc = run(sweep_args(grid, out, *storage))
+    assert proc.returncode == 1
+    assert "2/3 done; 1 failed cell(s)" in proc.stdout
+    assert "typo" in proc.stdout and "gae_lamda" in proc.stdout and "did you mean 'gae_lambda'" in proc.stdout
+    again = run(sweep_args(grid, out, *storage))
+    assert again.returncode == 1 and "typo" in again.stdout
+    counts = started(out)
+    assert len(results(out)) == 2 and set(counts.values()) == {1}  # neither the good nor the bad cell ran again
+    retry = run(sweep_args(grid, out, *storage, "--retry-failed"))
+    assert retry.returncode == 1 and sum(started(out).values()) == 4  # --retry-failed: the bad cell once more
+
+
+def test_sqlite_concurrent_start(tmp_path):
+    """Two workers starting together on a fresh sqlite:/// file: both work, every cell once."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=128, seeds=1), tmp_path / "out"
+    args = sweep_args(grid, out, "--storage", f"sqlite:///{tmp_path / 'sweep.db'}")
+    workers = [start(args, tmp_path / f"w{i}.log") for i in range(2)]
+    codes = [w.wait(timeout=300) for w in workers]
+    assert codes == [0, 0], [(tmp_path / f"w{i}.log").read_text()[-2000:] for i in range(2)]
+    assert len(results(out)) == 2 and set(started(out).values()) == {1}

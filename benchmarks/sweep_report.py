@@ -16,9 +16,34 @@ def load_results(out: Path, cell_ids: set[str] | None = None) -> list[dict[str, 
     cell definition is left out; results written before cells carried a ``definition`` are all read).
     """
     results = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
+    if not results and (out / "curves.csv").exists():
+        return results_from_csv(out / "curves.csv")
     if cell_ids is None:
         return results
     return [r for r in results if "definition" not in r or r["cell_id"] in cell_ids]
+
+
+def _value(text: str) -> int | float:
+    return int(text) if text.lstrip("-").isdigit() else float(text)
+
+
+def results_from_csv(path: Path) -> list[dict[str, Any]]:
+    """
+    The runs of a ``curves.csv`` written by :func:`write_curves_csv` (what the repository keeps of a finished
+    sweep): one result per (env, label, seed), its wall time that of its last row.
+    """
+    import csv
+
+    runs: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
+    with open(path, newline="") as handle:
+        for row in csv.DictReader(handle):
+            key = (row.pop("env"), row.pop("label"), int(row.pop("seed")))
+            runs.setdefault(key, []).append({k: _value(v) for k, v in row.items() if v != ""})
+    return [
+        {"cell_id": f"{env}__{label}__seed{seed}", "env": env, "label": label, "seed": seed, "curve": curve,
+         "wall_s": float(curve[-1].get("wall_s", float("nan")))}
+        for (env, label, seed), curve in runs.items()
+    ]  # fmt: skip
 
 
 def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: str = "return_mean") -> list[dict[str, Any]]:

@@ -367,7 +367,8 @@ class ResumableExperimentManager(ExperimentManager):
         tb_dir = self.resume_from[1].get("tensorboard_dir")
         formats = [make_output_format("stdout", self.save_path)] if self.verbose >= 1 else []
         if tb_dir:
-            formats.append(_PurgingTensorBoard(tb_dir, purge_step=steps))
+            # the row dumped at the checkpoint's own step was written before the checkpoint: keep it
+            formats.append(_PurgingTensorBoard(tb_dir, purge_step=steps + 1))
         model.set_logger(Logger(folder=tb_dir or self.save_path, output_formats=formats))
         # rl-zoo3's learn, continuing the timestep count
         kwargs: dict[str, Any] = {"reset_num_timesteps": False, "callback": self.callbacks}

@@ -20,7 +20,7 @@ import pytest
 import yaml
 
 from sb3_gae.cli import main
-from sb3_gae.zoo import ZooConfigError, saved_hyperparams
+from sb3_gae.zoo import ZooConfigError, load_run_yaml, saved_hyperparams
 
 STEPS, N_STEPS, SAVE = 3072, 256, 512
 
@@ -107,7 +107,7 @@ def test_killed_train_resumes_whole(tmp_path):
 
     # data never runs code: a config.yml naming an env wrapper is refused unless --trust-config
     config = run_dir / "CartPole-v1" / "config.yml"
-    config.write_text(config.read_text() + "env_wrapper: marker_wrapper.Wrapper\n")
+    config.write_text(yaml.safe_dump({**load_run_yaml(config), "env_wrapper": "marker_wrapper.Wrapper"}))
     (tmp_path / "marker_wrapper.py").write_text(
         "import pathlib, gymnasium\npathlib.Path(__file__).with_name('IMPORTED').touch()\nWrapper = gymnasium.Wrapper\n"
     )

@@ -11,9 +11,13 @@ from dataclasses import replace
 
 import pytest
 import yaml
+
+# isort: off
+from sweep_helpers import SWEEP, results, run, started, sweep_args, write_grid  # puts benchmarks/ on sys.path
 from sweep_grid import cells, load_grid, train_command, write_result, zoo_entry
-from sweep_helpers import SWEEP, results, run, started, sweep_args, write_grid
 from sweep_store import CellStore, pid_alive
+
+# isort: on
 
 
 def test_cell_id_hashes_the_whole_definition(tmp_path):

@@ -28,6 +28,7 @@ import os
 import re
 import shutil
 import time
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -198,8 +199,16 @@ def _number(value: Any) -> bool:
 
 
 def read_curve(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
-    """:return: the rows of a ``curve.jsonl`` file"""
-    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+    """:return: the rows of a ``curve.jsonl`` file (a last line cut short by a kill is left out)"""
+    rows = []
+    lines = [line for line in Path(path).read_text().splitlines() if line.strip()]
+    for i, line in enumerate(lines):
+        try:
+            rows.append(json.loads(line))
+        except json.JSONDecodeError:
+            if i < len(lines) - 1:
+                raise
+    return rows
 
 
 # --------------------------------------------------------------------------------------------------------------
@@ -224,10 +233,13 @@ def _cut_monitors(run_dir: Path, steps_per_env: int) -> float | None:
         t_start = float(header["t_start"])
         keep, total = lines[:2], 0
         for row in csv.DictReader(lines[1:]):
+            line = lines[len(keep)]
+            if not line.endswith("\n"):  # a last row cut short by the kill
+                break
             total += int(row["l"])
             if total > steps_per_env:
                 break
-            keep.append(lines[len(keep)])
+            keep.append(line)
         _atomic_write(monitor, "".join(keep))
     return t_start
 
@@ -236,8 +248,11 @@ def _cut_evaluations(run_dir: Path, steps: int) -> dict[str, np.ndarray] | None:
     path = run_dir / "evaluations.npz"
     if not path.exists():
         return None
-    with np.load(path) as data:
-        arrays = {key: data[key] for key in data.files}
+    try:
+        with np.load(path) as data:
+            arrays = {key: data[key] for key in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile):  # cut short by the kill while it was written
+        return None
     keep = arrays["timesteps"] <= steps
     return {key: value[keep] for key, value in arrays.items()}
 

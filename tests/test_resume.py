@@ -157,3 +157,27 @@ def test_enjoy_without_display_stops_with_a_message(tmp_path, monkeypatch, capsy
     monkeypatch.setenv("DISPLAY", ":99")  # with a display the check lets it through (here: to the missing run)
     assert main(["enjoy", "--env", "CartPole-v1", "-f", str(tmp_path)]) == 2
     assert "no display" not in capsys.readouterr().err
+
+
+def test_logs_cut_back_to_the_checkpoint(tmp_path):
+    """Rows past the checkpoint, and a last row cut short by the kill, are dropped; the rest is kept byte for byte."""
+    from sb3_gae.checkpoints import _cut_curve, _cut_evaluations, _cut_monitors, read_curve
+
+    curve = tmp_path / "curve.jsonl"
+    curve.write_text("".join(json.dumps({"timesteps": t}) + "\n" for t in (256, 512, 768)) + '{"timest')
+    _cut_curve(curve, 512)
+    assert read_curve(curve) == [{"timesteps": 256}, {"timesteps": 512}]
+    head = '#{"t_start": 5.0, "env_id": "x"}\nr,l,t\n'
+    rows = ["1.0,100,0.1\n", "2.0,150,0.2\n", "3.0,200,0.3\n"]
+    (tmp_path / "0.monitor.csv").write_text(head + "".join(rows))
+    (tmp_path / "1.monitor.csv").write_text(head + rows[0] + "2.0,15")
+    assert _cut_monitors(tmp_path, 250) == 5.0
+    assert (tmp_path / "0.monitor.csv").read_text() == head + "".join(rows[:2])  # 100 + 150 <= 250 steps of env 0
+    assert (tmp_path / "1.monitor.csv").read_text() == head + rows[0]
+    np.savez(
+        tmp_path / "evaluations.npz", timesteps=np.array([256, 512, 768]), results=np.ones((3, 2)), ep_lengths=np.ones((3, 2))
+    )
+    kept = _cut_evaluations(tmp_path, 512)
+    assert kept is not None and kept["timesteps"].tolist() == [256, 512] and kept["results"].shape == (2, 2)
+    (tmp_path / "evaluations.npz").write_bytes(b"PK\x03\x04cut")  # written when the kill came
+    assert _cut_evaluations(tmp_path, 512) is None

@@ -153,3 +153,37 @@ def test_incomplete_sweep_says_k_of_n(tmp_path):
     write_grid(grid, steps=128, seeds=2, lambdas=(1.0,))
     rep = run([sys.executable, SWEEP, "report", str(grid), "--out", str(out)])
     assert rep.returncode == 0 and "1/2 done" in rep.stdout
+
+
+@pytest.mark.slow
+def test_zoo_variant_with_evaluations(tmp_path):
+    """A zoo:<algo> cell: the zoo's entry plus overrides, one curve row per evaluation."""
+    grid = tmp_path / "grid.yml"
+    grid.write_text(
+        "name: z\nenvs: [CartPole-v1]\nn_timesteps: 512\nseeds: 1\neval: {freq: 256, episodes: 2}\n"
+        'variants:\n  - {label: "GAETRPO (zoo)", algo: "zoo:gae_trpo", params: {n_steps: 128}}\n'
+    )
+    out = tmp_path / "out"
+    proc = run(sweep_args(grid, out))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (result,) = results(out).values()
+    assert [row["timesteps"] for row in result["curve"]] == [256, 512]
+    assert all(row["eval_return_mean"] > 0 and row["episodes"] > 0 for row in result["curve"])
+    conf = yaml.safe_load(next((out / "cells").glob("*/conf.yml")).read_text())["CartPole-v1"]
+    assert conf["n_steps"] == 128 and conf["gae_lambda"] == 0.96  # the override on top of the zoo's entry
+
+
+@pytest.mark.slow
+def test_interrupted_sweep_says_k_of_n(tmp_path):
+    import signal
+
+    grid, out = write_grid(tmp_path / "grid.yml", steps=256), tmp_path / "out"
+    proc = subprocess.Popen(sweep_args(grid, out), stdout=subprocess.PIPE, text=True)
+    deadline = time.time() + 240
+    while not results(out) and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    stdout, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    done = len(results(out))
+    assert f"interrupted: {done}/4 done" in stdout and 1 <= done < 4

@@ -187,3 +187,28 @@ def test_interrupted_sweep_says_k_of_n(tmp_path):
     assert proc.returncode == 130
     done = len(results(out))
     assert f"interrupted: {done}/4 done" in stdout and 1 <= done < 4
+
+
+@pytest.mark.slow
+def test_killed_sweep_resumes_without_repeating(tmp_path):
+    """A local sweep killed between cells: finished runs are kept as they are and never started again."""
+    import signal
+
+    grid, out = write_grid(tmp_path / "grid.yml", steps=256), tmp_path / "out"
+    proc = subprocess.Popen(sweep_args(grid, out), stdout=subprocess.DEVNULL)
+    deadline = time.time() + 240
+    while not results(out) and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    first = {p.name: p.read_text() for p in (out / "runs").glob("*.json")}
+    assert 1 <= len(first) < 4
+    resumed = run(sweep_args(grid, out))
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert f"{len(first)} already finished" in resumed.stdout
+    final = {p.name: p.read_text() for p in (out / "runs").glob("*.json")}
+    assert len(final) == 4
+    assert all(final[name] == text for name, text in first.items())  # finished runs untouched
+    counts = started(out)
+    assert all(counts[name.removesuffix(".json")] == 1 for name in first)  # and never started again
+    assert all(json.loads(text)["curve"][-1]["timesteps"] == 256 for text in final.values())

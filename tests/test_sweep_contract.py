@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import time
 
+import optuna
 import pytest
 from sweep_helpers import (
     alive,
@@ -74,7 +75,8 @@ def test_worker_killed_while_claiming(tmp_path, storage):
 
     ids = sorted(c.cell_id for c in cells(load_grid(grid)))
     store = CellStore(storage[1], storage[3])
-    store.storage.create_new_study([__import__("optuna").study.StudyDirection.MINIMIZE], f"{store.prefix}{ids[0]}#0")
+    # what a worker killed between creating its claim and writing its attributes leaves behind
+    store.storage.create_new_study([optuna.study.StudyDirection.MINIMIZE], f"{store.prefix}{ids[0]}#0")
     first = start(args, tmp_path / "w1.log")
     wait_for(lambda: len(store.latest()) == 2, what="the first worker's claim")
     kill(first)

@@ -167,3 +167,27 @@ def test_sqlite_concurrent_start(tmp_path):
     codes = [w.wait(timeout=300) for w in workers]
     assert codes == [0, 0], [(tmp_path / f"w{i}.log").read_text()[-2000:] for i in range(2)]
     assert len(results(out)) == 2 and set(started(out).values()) == {1}
+
+
+def test_sqlite_simultaneous_opens_are_retried(tmp_path):
+    """Six processes opening a fresh sqlite:/// storage at the same instant all succeed (Optuna alone often fails)."""
+    import subprocess
+    import sys
+
+    from sweep_helpers import ROOT
+
+    code = (
+        "import sys, time; sys.path.insert(0, sys.argv[1]); from sweep_store import open_storage\n"
+        "while time.time() < float(sys.argv[3]): pass\n"
+        "open_storage('sqlite:///' + sys.argv[2]); print('opened')\n"
+    )
+    for round_ in range(2):
+        at = time.time() + 8  # after every interpreter has started
+        db = tmp_path / f"r{round_}.db"
+        procs = [
+            subprocess.Popen([sys.executable, "-c", code, str(ROOT / "benchmarks"), str(db), str(at)], stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+            for _ in range(6)
+        ]  # fmt: skip
+        outputs = [p.communicate(timeout=120) for p in procs]
+        assert [p.returncode for p in procs] == [0] * 6, [err[-500:] for _, err in outputs]

@@ -116,7 +116,7 @@ def test_changed_definition_is_a_new_cell(tmp_path):
 
 def test_local_parent_killed_leaves_no_orphans(tmp_path):
     """A local sweep of 2 workers, its parent killed: the workers and their trainings die; a restart finishes once."""
-    grid, out = write_grid(tmp_path / "grid.yml", steps=2048, seeds=1), tmp_path / "out"
+    grid, out = write_grid(tmp_path / "grid.yml", steps=6144, seeds=1), tmp_path / "out"
     parent = start(sweep_args(grid, out, "--workers", "2"), tmp_path / "parent.log")
     wait_for(lambda: len(checkpoints(out)) >= 2, what="both workers training")
     family = descendants(parent.pid)
@@ -126,7 +126,7 @@ def test_local_parent_killed_leaves_no_orphans(tmp_path):
     restarted = run(sweep_args(grid, out, "--workers", "2"))
     assert restarted.returncode == 0, restarted.stdout + restarted.stderr
     assert len(results(out)) == 2 and set(started(out).values()) == {2}
-    assert_whole_curves(out, 64, 2048)
+    assert_whole_curves(out, 64, 6144)
 
 
 def test_two_local_sweeps_on_one_out(tmp_path):

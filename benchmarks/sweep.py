@@ -83,7 +83,7 @@ def work(grid: dict[str, Any], out: Path, store: CellStore, retry_failed: bool =
                 continue
             attempt = attempts.get(cell.cell_id)
             decision = _decide(cell.cell_id, attempt, store, retry_failed and cell.cell_id not in retried)
-            if decision == "failed":
+            if decision == "failed" and attempt is not None:
                 failed[cell.cell_id] = attempt.attrs.get("error", "")
             elif decision == "busy" or decision == "done":
                 busy += decision == "busy"

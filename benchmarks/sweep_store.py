@@ -55,6 +55,7 @@ def open_storage(url: str, retries: int = 20) -> Any:
     moment can collide (SQLite: ``table studies already exists``): the start is retried.
     """
     import optuna
+    import optuna.storages.journal
     import sqlalchemy.exc
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)

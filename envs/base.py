@@ -1,12 +1,14 @@
-"""Shared machinery of the GAE paper's locomotion tasks (§6.2): reward, termination, reset noise, instability guard.
+"""Shared machinery of the GAE paper's locomotion tasks (§6.2): the MuJoCo env around :mod:`gae_envs.terms`.
 
 The paper's cost, negated into a reward, is
 
-    r = w_fwd · v_x  −  w_ctrl · ‖τ‖²  −  w_impact · ‖f‖²  +  r_alive · [state is not terminal]
+    r = w_fwd · v_x  −  w_ctrl · ‖τ‖²  −  w_impact · e²  +  r_alive · [state is not terminal]
 
-with v_x the robot's centre-of-mass velocity along x, τ the joint torques (gear × action),
-f the contact forces on the feet (block ends for TARS) and r_alive a constant. Each term is a
-keyword argument of the concrete environments, and each is returned in ``info``.
+with v_x the robot's centre-of-mass velocity along x, τ the joint torques (gear × action), e the net
+contact force on the feet (block ends for TARS) in excess of the robot's weight (our reading of the
+paper's "quadratic costs on foot impacts") and r_alive a constant. Each term is a keyword argument
+of the concrete environments, and each is returned in ``info``. The terms are computed by
+:func:`gae_envs.terms.compute_step` from MuJoCo's sensors, the same code the batched env runs.
 """
 
 from __future__ import annotations
@@ -20,15 +22,15 @@ from gymnasium.envs.mujoco import MujocoEnv
 from gymnasium.spaces import Box
 from numpy.typing import NDArray
 
+from .terms import Coefficients, SensorLayout, StepTerms, compute_step, sample_reset_state, validate_env_kwargs
+
 ASSETS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 
 # MuJoCo's own instability reports: a NaN, inf or huge (> mjMAXVAL) value in qpos, qvel or qacc.
 # MuJoCo resets mjData to the model's default pose when it raises one (auto-reset), so the state
 # stays finite, but the episode is over.
-_INSTABILITY_WARNINGS = (
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADQACC,
+_INSTABILITY_WARNINGS = np.array(
+    [mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC], dtype=np.intp
 )
 
 
@@ -37,40 +39,30 @@ def asset_path(file_name: str) -> str:
     return os.path.join(ASSETS_DIR, file_name)
 
 
-def small_rotation_quat(rotvec: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Unit quaternion (w, x, y, z) of the rotation vector ``rotvec`` (axis × angle, radians)."""
-    quat = np.array([1.0, 0.0, 0.0, 0.0])
-    angle = float(np.linalg.norm(rotvec))
-    if angle > 0.0:
-        mujoco.mju_axisAngle2Quat(quat, rotvec / angle, angle)
-    return quat
-
-
 class GaeLocomotionEnv(MujocoEnv):
     """Base class of ``GaeHumanoid`` and ``GaeTARS``; not registered itself.
 
-    Subclasses set :attr:`impact_geoms` (the geoms whose contact forces make up the impact cost,
-    grouped per limb) and call :meth:`__init__` with their coefficients. The observation is the
-    full MuJoCo state ``concatenate([qpos, qvel])``, as in the paper's state dimensions.
+    Subclasses set :attr:`root_body` and call :meth:`__init__` with their coefficients; their MJCF declares
+    the sensors :class:`gae_envs.terms.SensorLayout` reads. The observation is the full MuJoCo state
+    ``concatenate([qpos, qvel])``, as in the paper's state dimensions.
 
     :param xml_file: absolute path of the MJCF model
-    :param frame_skip: MuJoCo steps per environment step; the control step is ``timestep * frame_skip``
-    :param forward_reward_weight: weight of the centre-of-mass x velocity (m/s)
-    :param ctrl_cost_weight: weight of the squared joint torques ``‖τ‖²`` (N² m²)
-    :param impact_cost_weight: weight of the squared contact forces on the feet ``‖f‖²`` (N²)
-    :param alive_reward: constant reward for every step whose resulting state is not terminal
-    :param fall_threshold: the episode terminates when the root's height falls below this (m)
+    :param frame_skip: MuJoCo steps per environment step (>= 1); the control step is ``timestep * frame_skip``
+    :param forward_reward_weight: weight of the centre-of-mass x velocity (m/s), >= 0
+    :param ctrl_cost_weight: weight of the squared joint torques ``‖τ‖²`` (N² m²), >= 0
+    :param impact_cost_weight: weight of the squared foot impact force ``e²`` (N²), >= 0
+    :param alive_reward: constant reward for every step whose resulting state is not terminal, >= 0
+    :param fall_threshold: the episode terminates when the root's height falls below this (m), >= 0
     :param terminate_when_fallen: whether falling terminates the episode
-    :param reset_noise_scale: half-width of the uniform reset noise around the reference state
+    :param reset_noise_scale: half-width of the uniform reset noise around the reference state, >= 0
     :param camera_name: name of the MJCF camera used by ``rgb_array``/``depth_array`` (the tracking camera)
     :param kwargs: passed on to :class:`gymnasium.envs.mujoco.MujocoEnv` (``render_mode``, ``width``, ``height``, ...)
+    :raises ValueError: for a non-finite or negative coefficient, threshold or noise scale, or ``frame_skip < 1``
     """
 
     # render_fps is set per instance (it follows frame_skip); MujocoEnv asserts it equals 1 / dt
     metadata = {"render_modes": ["human", "rgb_array", "depth_array", "rgbd_tuple"]}  # noqa: RUF012
 
-    #: groups of geom names; the contact forces of each group are summed into one force vector
-    impact_geoms: ClassVar[tuple[tuple[str, ...], ...]] = ()
     #: name of the free-floating root body
     root_body: ClassVar[str] = ""
 
@@ -88,13 +80,27 @@ class GaeLocomotionEnv(MujocoEnv):
         camera_name: str | None = "track",
         **kwargs: Any,
     ) -> None:
-        self._forward_reward_weight = forward_reward_weight
-        self._ctrl_cost_weight = ctrl_cost_weight
-        self._impact_cost_weight = impact_cost_weight
-        self._alive_reward = alive_reward
-        self._fall_threshold = fall_threshold
-        self._terminate_when_fallen = terminate_when_fallen
-        self._reset_noise_scale = reset_noise_scale
+        validate_env_kwargs(
+            frame_skip=frame_skip,
+            forward_reward_weight=forward_reward_weight,
+            ctrl_cost_weight=ctrl_cost_weight,
+            impact_cost_weight=impact_cost_weight,
+            alive_reward=alive_reward,
+            fall_threshold=fall_threshold,
+            reset_noise_scale=reset_noise_scale,
+            terminate_when_fallen=terminate_when_fallen,
+        )
+        #: the reward coefficients and the fall criterion
+        self.coefs = Coefficients(
+            forward_reward_weight=float(forward_reward_weight),
+            ctrl_cost_weight=float(ctrl_cost_weight),
+            impact_cost_weight=float(impact_cost_weight),
+            alive_reward=float(alive_reward),
+            fall_threshold=float(fall_threshold),
+            terminate_when_fallen=bool(terminate_when_fallen),
+        )
+        #: half-width of the uniform reset noise
+        self.reset_noise_scale = float(reset_noise_scale)
 
         if kwargs.get("camera_id") is not None:
             camera_name = None
@@ -113,13 +119,18 @@ class GaeLocomotionEnv(MujocoEnv):
         self.observation_space = Box(low=-np.inf, high=np.inf, shape=(obs_size,), dtype=np.float64)
         self.action_space = Box(low=-1.0, high=1.0, shape=(self.model.nu,), dtype=np.float32)
 
-        self._root_id = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, self.root_body)
-        # geom id -> impact group (-1: not counted)
-        self._impact_group = np.full(self.model.ngeom, -1, dtype=np.int64)
-        for group, names in enumerate(self.impact_geoms):
-            for name in names:
-                self._impact_group[self.model.geom(name).id] = group
-        self._contact_wrench = np.zeros(6)
+        #: where the step's quantities are in ``sensordata``
+        self.layout = SensorLayout.from_model(self.model, self.root_body)
+        self._floor_id = self.model.geom("floor").id
+        self._scratch = mujoco.MjData(self.model)  # kinematics of the reset pose
+        # per-step buffers (batch of one): the sensors after each substep, the action, the outputs
+        self._sensordata = np.zeros((1, frame_skip, self.model.nsensordata))
+        self._action = np.zeros((1, self.model.nu))
+        self._caller_unstable = np.zeros(1, dtype=bool)
+        self._terms = StepTerms(1)
+        self._qpos = self.data.qpos[np.newaxis]  # views of MjData's own arrays
+        self._qvel = self.data.qvel[np.newaxis]
+        self._warning_number = self.data.warning.number  # view: MuJoCo's warning counters
         self._last_finite_obs = self._get_obs()
         self._warnings_seen = self._instability_count()
 
@@ -136,136 +147,73 @@ class GaeLocomotionEnv(MujocoEnv):
         return float(self.data.qpos[2])
 
     def _get_obs(self) -> NDArray[np.float64]:
-        return np.concatenate([self.data.qpos, self.data.qvel]).astype(np.float64)
-
-    def center_of_mass_x(self) -> float:
-        """x position of the robot's centre of mass (m); valid after ``mj_forward``."""
-        return float(self.data.subtree_com[self._root_id, 0])
-
-    def _state_is_finite(self) -> bool:
-        return bool(np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
+        return np.concatenate([self.data.qpos, self.data.qvel])
 
     def _instability_count(self) -> int:
-        return int(sum(self.data.warning[w].number for w in _INSTABILITY_WARNINGS))
-
-    # ----------------------------------------------------------------- forces
-
-    def impact_force_sq(self) -> float:
-        """``‖f‖²``: the sum over impact groups (feet, blocks) of the squared norm of the group's net contact force (N²).
-
-        Computed from the contacts of the last ``mj_forward``/``mj_step`` with :func:`mujoco.mj_contactForce`
-        (normal and friction components), rotated to the world frame and summed per group, so the value
-        does not depend on how many contact points MuJoCo uses for one foot.
-        """
-        n_groups = len(self.impact_geoms)
-        if n_groups == 0 or self.data.ncon == 0:
-            return 0.0
-        forces = np.zeros((n_groups, 3))
-        contact = self.data.contact
-        group1 = self._impact_group[contact.geom1]
-        group2 = self._impact_group[contact.geom2]
-        for i in np.flatnonzero((group1 >= 0) | (group2 >= 0)):
-            if contact.efc_address[i] < 0:
-                continue
-            mujoco.mj_contactForce(self.model, self.data, int(i), self._contact_wrench)
-            # contact frame rows: normal, tangent 1, tangent 2; the force acts on geom2 (normal points 1 -> 2)
-            force_world = contact.frame[i].reshape(3, 3).T @ self._contact_wrench[:3]
-            if group2[i] >= 0:
-                forces[group2[i]] += force_world
-            if group1[i] >= 0:
-                forces[group1[i]] -= force_world
-        return float(np.sum(forces**2))
+        return int(self._warning_number[_INSTABILITY_WARNINGS].sum())
 
     # ------------------------------------------------------------------ step
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float64], np.float64, bool, bool, dict[str, Any]]:
-        action = np.asarray(action, dtype=np.float64)
-        if action.shape != (self.model.nu,):
-            raise ValueError(f"Action dimension mismatch. Expected {(self.model.nu,)}, found {action.shape}")
-        x_before = self.center_of_mass_x()
+        model, data, sensordata = self.model, self.data, self._sensordata
+        self._action[0] = action  # raises on a wrong shape
+        if np.shape(action) != (model.nu,):
+            raise ValueError(f"Action dimension mismatch. Expected {(model.nu,)}, found {np.shape(action)}")
         # compared with the count at the end of the last step/reset, so that an instability raised in
         # between (e.g. by set_state's mj_forward, after which MuJoCo has already auto-reset) is caught too
         warnings_before = self._warnings_seen
-
-        self.data.ctrl[:] = action  # MuJoCo clamps to ctrlrange [-1, 1]; a NaN control is zeroed by MuJoCo (BADCTRL)
-        impact_sq = 0.0
-        unstable = False
-        for _ in range(self.frame_skip):
-            mujoco.mj_step(self.model, self.data)
-            if self._instability_count() > warnings_before or not self._state_is_finite():
-                unstable = True
-                break
-            # forces of the contacts this substep integrated over: mean of ‖f‖² over the control step
-            impact_sq += self.impact_force_sq() / self.frame_skip
-        # torques actually applied: gear * clamped control, N m
-        torque_sq = float(np.sum(np.square(self.data.actuator_force * self.model.actuator_gear[:, 0])))
-
-        if not unstable:
-            # bring positions, contacts and centre of mass up to date with the integrated state
-            mujoco.mj_forward(self.model, self.data)
-            unstable = self._instability_count() > warnings_before or not self._state_is_finite()
-
+        time_before = data.time
+        data.ctrl[:] = self._action[0]  # MuJoCo clamps to ctrlrange [-1, 1]; terms.py flags a non-finite action
+        for k in range(self.frame_skip):
+            mujoco.mj_step(model, data)
+            sensordata[0, k] = data.sensordata
+        # an auto-reset puts time back to 0 (both paths check this); the warning counters catch the rest
         self._warnings_seen = self._instability_count()
-
+        self._caller_unstable[0] = self._warnings_seen > warnings_before or (
+            abs(data.time - time_before - self.dt) > 0.5 * model.opt.timestep
+        )
+        terms = compute_step(
+            self.coefs, self.layout, sensordata, self._qpos, self._qvel, self._action, self._caller_unstable, self._terms
+        )
+        unstable = bool(terms.unstable[0])
         if unstable:
             observation = self._last_finite_obs.copy()
-            x_velocity = 0.0
-            x_position = float(observation[0])
-            fallen = True
         else:
             observation = self._get_obs()
-            self._last_finite_obs = observation.copy()
-            x_velocity = (self.center_of_mass_x() - x_before) / self.dt
-            x_position = float(self.data.qpos[0])
-            fallen = self.root_height < self._fall_threshold
-        terminated = bool(unstable or (fallen and self._terminate_when_fallen))
-
-        reward_forward = self._forward_reward_weight * x_velocity
-        reward_ctrl = -self._ctrl_cost_weight * torque_sq if np.isfinite(torque_sq) else 0.0
-        reward_impact = 0.0 if unstable else -self._impact_cost_weight * impact_sq
-        reward_alive = 0.0 if terminated else self._alive_reward
-        # the exact sum of the four floats reported in info (a test checks it with ==)
-        reward = np.float64(reward_forward + reward_ctrl + reward_impact + reward_alive)
-
+            self._last_finite_obs = observation
+        reward = terms.reward[0]
         info = {
-            "reward_forward": reward_forward,
-            "reward_ctrl": reward_ctrl,
-            "reward_impact": reward_impact,
-            "reward_alive": reward_alive,
+            "reward_forward": float(terms.reward_forward[0]),
+            "reward_ctrl": float(terms.reward_ctrl[0]),
+            "reward_impact": float(terms.reward_impact[0]),
+            "reward_alive": float(terms.reward_alive[0]),
             "cost": float(-reward),
-            "x_velocity": x_velocity,
-            "x_position": x_position,
+            "x_velocity": float(terms.x_velocity[0]),
+            "impact_force": float(terms.impact_force[0]),
+            "x_position": float(observation[0]),
             "root_height": float(observation[2]),
             "unstable": unstable,
         }
         if self.render_mode == "human":
             self.render()
         # truncation is left to the TimeLimit wrapper added by gym.make (max_episode_steps)
-        return observation, reward, terminated, False, info
+        return observation, reward, bool(terms.terminated[0]), False, info
 
     # ----------------------------------------------------------------- reset
 
     def reset_model(self) -> NDArray[np.float64]:
-        """Uniform noise of half-width ``reset_noise_scale`` around the reference state.
+        """Uniform noise of half-width ``reset_noise_scale`` around the reference state, resting on the floor.
 
-        Root position and hinge angles get additive noise; the root orientation is the reference one
-        rotated by a rotation vector drawn uniformly from the same cube (so the quaternion stays unit);
-        every velocity is uniform noise around zero.
+        See :func:`gae_envs.terms.sample_reset_state`: root x-y offset, root rotation vector, hinge angles and
+        velocities drawn uniformly from ``[-reset_noise_scale, reset_noise_scale]``; the root height is the one
+        at which the lowest foot (block) touches the floor, so no start is inside the floor or above it.
         """
-        scale = self._reset_noise_scale
-        qpos = self.reference_qpos
-        qpos[:3] += self.np_random.uniform(-scale, scale, size=3)
-        rotation = small_rotation_quat(self.np_random.uniform(-scale, scale, size=3))
-        quat = np.zeros(4)
-        mujoco.mju_mulQuat(quat, qpos[3:7].copy(), rotation)
-        qpos[3:7] = quat
-        qpos[7:] += self.np_random.uniform(-scale, scale, size=self.model.nq - 7)
-        qvel = self.init_qvel + self.np_random.uniform(-scale, scale, size=self.model.nv)
+        qpos, qvel = sample_reset_state(self.model, self._scratch, self.np_random, self.reset_noise_scale, self._floor_id)
         self.set_state(qpos, qvel)
         observation = self._get_obs()
-        self._last_finite_obs = observation.copy()
+        self._last_finite_obs = observation
         self._warnings_seen = self._instability_count()
-        return observation
+        return observation.copy()
 
     def _get_reset_info(self) -> dict[str, Any]:
         return {"x_position": float(self.data.qpos[0]), "root_height": self.root_height}

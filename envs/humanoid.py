@@ -124,7 +124,6 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     * v0: initial version (sb3-gae 0.1).
     """
 
-    impact_geoms = (("foot_left",), ("foot_right",))
     root_body = "torso"
 
     def __init__(

@@ -112,7 +112,6 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     * v0: initial version (sb3-gae 0.1).
     """
 
-    impact_geoms = (("block_outer_left",), ("block_inner_left",), ("block_inner_right",), ("block_outer_right",))
     root_body = "axle"
 
     def __init__(

@@ -14,7 +14,11 @@
 <mujoco model="gae_humanoid">
   <compiler angle="degree" autolimits="true"/>
   <!-- control step 0.01 s = timestep 0.005 s x frame_skip 2 -->
-  <option timestep="0.005" integrator="implicitfast"/>
+  <!-- warmstart off: mujoco.rollout cannot carry the solver's warm start from one step to the next, and the
+       single env and the batched one must integrate the same way (gae_envs.terms; cost: see the env card) -->
+  <option timestep="0.005" integrator="implicitfast">
+    <flag warmstart="disable"/>
+  </option>
 
   <visual>
     <global offwidth="640" offheight="480" azimuth="90" elevation="-15"/>
@@ -103,4 +107,21 @@
     <motor name="shoulder_pitch_right" joint="shoulder_pitch_right" gear="8"/>
     <motor name="shoulder_roll_right" joint="shoulder_roll_right" gear="8"/>
   </actuator>
+
+  <!-- what gae_envs.terms reads after every mj_step (evaluated before the integration of that substep) -->
+  <sensor>
+    <subtreelinvel name="com_vel" body="torso"/>
+    <contact name="impact_foot_left" geom1="floor" geom2="foot_left" data="force" reduce="netforce"/>
+    <contact name="impact_foot_right" geom1="floor" geom2="foot_right" data="force" reduce="netforce"/>
+    <jointactuatorfrc name="torque_hip_roll_left" joint="hip_roll_left"/>
+    <jointactuatorfrc name="torque_hip_pitch_left" joint="hip_pitch_left"/>
+    <jointactuatorfrc name="torque_knee_left" joint="knee_left"/>
+    <jointactuatorfrc name="torque_hip_roll_right" joint="hip_roll_right"/>
+    <jointactuatorfrc name="torque_hip_pitch_right" joint="hip_pitch_right"/>
+    <jointactuatorfrc name="torque_knee_right" joint="knee_right"/>
+    <jointactuatorfrc name="torque_shoulder_pitch_left" joint="shoulder_pitch_left"/>
+    <jointactuatorfrc name="torque_shoulder_roll_left" joint="shoulder_roll_left"/>
+    <jointactuatorfrc name="torque_shoulder_pitch_right" joint="shoulder_pitch_right"/>
+    <jointactuatorfrc name="torque_shoulder_roll_right" joint="shoulder_roll_right"/>
+  </sensor>
 </mujoco>

@@ -14,7 +14,11 @@
 <mujoco model="gae_tars">
   <compiler angle="degree" autolimits="true"/>
   <!-- control step 0.01 s = timestep 0.005 s x frame_skip 2 -->
-  <option timestep="0.005" integrator="implicitfast"/>
+  <!-- warmstart off: mujoco.rollout cannot carry the solver's warm start from one step to the next, and the
+       single env and the batched one must integrate the same way (gae_envs.terms; cost: see the env card) -->
+  <option timestep="0.005" integrator="implicitfast">
+    <flag warmstart="disable"/>
+  </option>
 
   <visual>
     <global offwidth="640" offheight="480" azimuth="90" elevation="-15"/>
@@ -82,4 +86,17 @@
     <motor name="hinge_inner_right" joint="hinge_inner_right"/>
     <motor name="hinge_outer_right" joint="hinge_outer_right"/>
   </actuator>
+
+  <!-- what gae_envs.terms reads after every mj_step (evaluated before the integration of that substep) -->
+  <sensor>
+    <subtreelinvel name="com_vel" body="axle"/>
+    <contact name="impact_block_outer_left" geom1="floor" geom2="block_outer_left" data="force" reduce="netforce"/>
+    <contact name="impact_block_inner_left" geom1="floor" geom2="block_inner_left" data="force" reduce="netforce"/>
+    <contact name="impact_block_inner_right" geom1="floor" geom2="block_inner_right" data="force" reduce="netforce"/>
+    <contact name="impact_block_outer_right" geom1="floor" geom2="block_outer_right" data="force" reduce="netforce"/>
+    <jointactuatorfrc name="torque_hinge_outer_left" joint="hinge_outer_left"/>
+    <jointactuatorfrc name="torque_hinge_inner_left" joint="hinge_inner_left"/>
+    <jointactuatorfrc name="torque_hinge_inner_right" joint="hinge_inner_right"/>
+    <jointactuatorfrc name="torque_hinge_outer_right" joint="hinge_outer_right"/>
+  </sensor>
 </mujoco>

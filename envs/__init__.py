@@ -23,7 +23,17 @@ _ENTRY_POINTS = {
     "GaeHumanoid-v0": "gae_envs.humanoid:GaeHumanoidEnv",
     "GaeTARS-v0": "gae_envs.tars:GaeTARSEnv",
 }
+#: ``gymnasium.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")``: N worlds per mujoco.rollout call
+_VECTOR_ENTRY_POINTS = {
+    "GaeHumanoid-v0": "gae_envs.vector:GaeHumanoidVectorEnv",
+    "GaeTARS-v0": "gae_envs.vector:GaeTARSVectorEnv",
+}
 
 for _env_id, _entry_point in _ENTRY_POINTS.items():
     if _env_id not in registry:
-        register(id=_env_id, entry_point=_entry_point, max_episode_steps=MAX_EPISODE_STEPS)
+        register(
+            id=_env_id,
+            entry_point=_entry_point,
+            vector_entry_point=_VECTOR_ENTRY_POINTS[_env_id],
+            max_episode_steps=MAX_EPISODE_STEPS,
+        )

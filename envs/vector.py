@@ -1,0 +1,385 @@
+"""The GAE robots as a Gymnasium ``VectorEnv``: ``N`` worlds stepped per call by :mod:`mujoco.rollout`.
+
+``GaeHumanoid-v0`` and ``GaeTARS-v0`` register :class:`GaeHumanoidVectorEnv` and :class:`GaeTARSVectorEnv` as
+their ``vector_entry_point``::
+
+    envs = gymnasium.make_vec("GaeHumanoid-v0", num_envs=64, vectorization_mode="vector_entry_point")
+
+One call of :meth:`GaeVectorEnv.step` hands the ``N`` physics states and actions to MuJoCo's own thread pool
+(a persistent :class:`mujoco.rollout.Rollout`, ``nthread`` threads, each with its own ``MjData``), which runs
+the ``frame_skip`` ``mj_step`` calls of every world and returns the final states and the sensor readings of
+every substep. Everything above the physics (observation, reward terms, termination) is computed for the
+whole batch at once by :func:`gae_envs.terms.compute_step`, the same function the single environment calls
+with a batch of one; resets use the single environment's own reset. So ``N`` single environments and one
+batch of ``N`` give identical trajectories from the same seeds and actions (``tests/test_vector_env.py``).
+
+This module depends on gymnasium, mujoco and numpy only (the SB3 adapter is ``sb3_gae.common.vec_env``).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, ClassVar
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from . import MAX_EPISODE_STEPS
+from .base import GaeLocomotionEnv
+from .humanoid import GaeHumanoidEnv
+from .tars import GaeTARSEnv
+from .terms import StepTerms, compute_step
+
+__all__ = ["INFO_KEYS", "GaeHumanoidVectorEnv", "GaeTARSVectorEnv", "GaeVectorEnv", "available_cores"]
+
+_FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+_CTRL = mujoco.mjtState.mjSTATE_CTRL.value
+#: the info keys a step reports for every world (the single environment's ``info``)
+_TERM_KEYS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive", "x_velocity", "impact_force")
+#: every key of a step's info, in the single environment's order
+INFO_KEYS = (*_TERM_KEYS[:4], "cost", *_TERM_KEYS[4:], "x_position", "root_height", "unstable")
+
+
+def available_cores() -> int:
+    """The number of CPU cores this process may run on (``os.sched_getaffinity``, else ``os.cpu_count``)."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1  # pragma: no cover (no affinity API: macOS, Windows)
+
+
+class GaeVectorEnv(VectorEnv):
+    """
+    A batch of ``num_envs`` independent worlds of one GAE robot, stepped together by ``mujoco.rollout``.
+
+    Every world follows the single environment's semantics exactly (same reward terms, termination,
+    ``info["unstable"]``, reset distribution, ``gym.make``'s 1000-step time limit), and world ``i`` reset with
+    seed ``s`` starts where ``gym.make(...).reset(seed=s)`` starts; ``reset(seed=s)`` seeds world ``i`` with
+    ``s + i`` (as :class:`gymnasium.vector.SyncVectorEnv` does).
+
+    Autoreset (Gymnasium's ``AutoresetMode``, in ``metadata["autoreset_mode"]``):
+
+    - ``NEXT_STEP`` (the default): the step after a world's episode ended resets that world (its action is
+      ignored) and returns the reset observation, reward 0, ``terminated = truncated = False`` and the reset info;
+    - ``SAME_STEP``: a world whose episode ends is reset in the same step; the returned observation is the
+      reset one, ``info["final_obs"]`` and ``info["final_info"]`` hold the episode's last observation and info
+      (this is what the SB3 adapter ``sb3_gae.common.vec_env.GaeSB3VecEnv`` uses);
+    - ``DISABLED``: no autoreset; call ``reset(options={"reset_mask": mask})`` for the worlds that are done.
+
+    ``infos`` is Gymnasium's dict of arrays with a boolean ``"_key"`` mask per key, as
+    :class:`~gymnasium.vector.SyncVectorEnv` builds it from the single environments' infos.
+
+    Bad input: an action of the wrong shape raises ``ValueError``. A world with a NaN or infinite action, or
+    whose physics goes unstable (non-finite state, MuJoCo's automatic reset), ends its episode with
+    ``info["unstable"] = True`` and the single environment's unstable-step terms; the other worlds are untouched.
+
+    :param num_envs: number of worlds ``N`` (>= 1)
+    :param nthread: threads of MuJoCo's pool stepping the worlds (>= 1; default: the cores this process may
+        use, :func:`available_cores`); 1 steps every world on the calling thread
+    :param max_episode_steps: episode length cap (truncation), counted per world; None: no cap
+    :param autoreset_mode: ``AutoresetMode`` (or its value string)
+    :param render_mode: ``"rgb_array"`` or ``"depth_array"`` (:meth:`render` returns one frame per world) or None
+    :param env_kwargs: the single environment's keyword arguments (reward coefficients, ``frame_skip``, ...),
+        validated by the single environment itself
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array", "depth_array"],
+    }
+    #: the single environment whose worlds this batch steps (set by the subclasses)
+    env_class: ClassVar[type[GaeLocomotionEnv]]
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        nthread: int | None = None,
+        max_episode_steps: int | None = MAX_EPISODE_STEPS,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **env_kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
+            raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+        if nthread is None:
+            nthread = available_cores()
+        if isinstance(nthread, bool) or not isinstance(nthread, int | np.integer) or nthread < 1:
+            raise ValueError(f"nthread must be an integer >= 1 (or None: the available cores), got {nthread!r}")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int | np.integer) or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be an integer >= 1 or None, got {max_episode_steps!r}")
+        try:
+            autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            allowed = [mode.value for mode in AutoresetMode]
+            raise ValueError(f"autoreset_mode must be one of {allowed}, got {autoreset_mode!r}") from None
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+
+        # one single environment: validates the keywords, owns the model, resets worlds and renders them
+        self.template = self.env_class(render_mode=render_mode, **env_kwargs)
+        self.num_envs = int(num_envs)
+        self.nthread = int(nthread)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.autoreset_mode = autoreset_mode
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode, "render_fps": self.template.metadata["render_fps"]}
+        self.single_observation_space = self.template.observation_space
+        self.single_action_space = self.template.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+
+        model = self.template.model
+        self.model = model
+        self.frame_skip = int(self.template.frame_skip)
+        self._nq, self._nv, self._nu = model.nq, model.nv, model.nu
+        self._timestep = float(model.opt.timestep)
+        # the pool: nthread MjData (one per thread); nthread 1 runs on the calling thread (no pool)
+        self._rollout = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
+        self._data = [mujoco.MjData(model) for _ in range(self.nthread)]
+        self._models = [model] * self.num_envs
+        # chunk_size: MuJoCo's default, max(1, N / (10 nthread))
+        self._chunk_size = max(1, self.num_envs // (10 * self.nthread))
+        self._allocate()
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        #: the keys of a step's info (the single environment's)
+        self.info_keys = INFO_KEYS
+
+    def _allocate(self) -> None:
+        """The preallocated state, control and output arrays (no allocation per step for the physics)."""
+        n, k, model = self.num_envs, self.frame_skip, self.model
+        nstate = mujoco.mj_stateSize(model, _FULLPHYSICS)
+        self._state = np.zeros((n, nstate))  # FULLPHYSICS: time, qpos, qvel, (act, ...)
+        self._control = np.zeros((n, k, self._nu))
+        self._state_out = np.zeros((n, k, nstate))
+        self._sensordata = np.zeros((n, k, model.nsensordata))
+        self._action = np.zeros((n, self._nu))
+        self._obs = np.zeros((n, self._nq + self._nv))  # the last finite observation of each world
+        self._terms = StepTerms(n)
+        self._elapsed = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._rewards = np.zeros(n)
+        self._terminations = np.zeros(n, dtype=bool)
+        self._truncations = np.zeros(n, dtype=bool)
+        self._all = np.ones(n, dtype=bool)
+
+    # -------------------------------------------------------------------------------------------- reset
+
+    def _seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            return [int(seed) + i for i in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"seed must be None, an int or a list of num_envs={self.num_envs} seeds, got {len(seeds)}")
+        return seeds
+
+    def _reset_world(self, i: int, seed: int | None) -> dict[str, Any]:
+        """Reset world ``i`` with the single environment's own reset (its generator, its noise, its info)."""
+        if seed is not None or self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random(seed)
+        template = self.template
+        template.np_random = self._rngs[i]  # type: ignore[assignment]
+        obs, info = template.reset()
+        mujoco.mj_getState(template.model, template.data, self._state[i], _FULLPHYSICS)
+        self._obs[i] = obs
+        self._elapsed[i] = 0
+        self._autoreset[i] = False
+        return info
+
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        """
+        Reset every world, or those of ``options["reset_mask"]`` (a bool array of shape ``(num_envs,)``).
+
+        :param seed: None (keep each world's generator; a fresh random one the first time), an int ``s``
+            (world ``i`` gets ``s + i``) or a list of ``num_envs`` seeds/None
+        :param options: ``{"reset_mask": mask}`` to reset only some worlds
+        :return: observations ``(num_envs, obs_dim)`` and the batched reset infos
+        """
+        seeds = self._seeds(seed)
+        mask = self._all
+        if options is not None and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.shape != (self.num_envs,) or mask.dtype != np.bool_ or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with at least one True, "
+                    f"got {mask!r}"
+                )
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(mask):
+            self._add_info(infos, self._reset_world(int(i), seeds[i]), int(i))
+        self._terminations[mask] = False
+        self._truncations[mask] = False
+        return self._obs.copy(), infos
+
+    def _add_info(self, infos: dict[str, Any], info: dict[str, Any], i: int) -> None:
+        """Add one world's info to the batched ``infos`` as ``SyncVectorEnv`` does (value array plus ``_key`` mask)."""
+        for key, value in info.items():
+            if key not in infos:
+                infos[key] = np.zeros(self.num_envs, dtype=type(value))
+                infos[f"_{key}"] = np.zeros(self.num_envs, dtype=bool)
+            infos[key][i] = value
+            infos[f"_{key}"][i] = True
+
+    # --------------------------------------------------------------------------------------------- step
+
+    def _check_actions(self, actions: Any) -> NDArray[np.float64]:
+        actions = np.asarray(actions)
+        if actions.shape != (self.num_envs, self._nu):
+            raise ValueError(
+                f"actions must have shape (num_envs, action_dim) = {(self.num_envs, self._nu)}, got {actions.shape}"
+            )
+        if not np.issubdtype(actions.dtype, np.number) or np.issubdtype(actions.dtype, np.complexfloating):
+            raise ValueError(f"actions must be real numbers, got dtype {actions.dtype}")
+        np.copyto(self._action, actions, casting="unsafe")
+        return self._action
+
+    def _physics(self, action: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Step every world ``frame_skip`` times; return which worlds MuJoCo reset (or stopped) during the step."""
+        # the same control on every substep. A row with a bad entry (non-finite or beyond mjMAXVAL) is zeroed, as
+        # mj_step zeroes the whole ctrl of a single MjData (warning BADCTRL): the rollout would instead stop that
+        # world at its first warning. compute_step flags the non-finite action itself.
+        self._control[:] = action[:, None, :]
+        bad = ~(np.abs(action) <= mujoco.mjMAXVAL).all(axis=1)
+        if bad.any():
+            self._control[bad] = 0.0
+        expected_time = self._state[:, 0] + self.frame_skip * self._timestep
+        self._rollout.rollout(
+            self._models,
+            self._data,
+            self._state,
+            self._control,
+            control_spec=_CTRL,
+            skip_checks=True,
+            nstep=self.frame_skip,
+            state=self._state_out,
+            sensordata=self._sensordata,
+            chunk_size=self._chunk_size,
+        )
+        final = self._state_out[:, -1]
+        # MuJoCo's automatic reset (bad qpos/qvel/qacc) sets time to 0, and any warning stops the world's rollout
+        reset_by_mujoco: NDArray[np.bool_] = np.abs(final[:, 0] - expected_time) > 0.5 * self._timestep
+        return reset_by_mujoco
+
+    def step(
+        self, actions: Any
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        """
+        Step every world with its row of ``actions`` (shape ``(num_envs, action_dim)``).
+
+        :return: observations, rewards, terminations, truncations, infos (see the class docstring for autoreset)
+        """
+        action = self._check_actions(actions)
+        to_reset = self._autoreset.copy() if self.autoreset_mode is AutoresetMode.NEXT_STEP else None
+        if self.autoreset_mode is AutoresetMode.DISABLED and self._autoreset.any():
+            raise ValueError(
+                f"autoreset_mode DISABLED: worlds {np.flatnonzero(self._autoreset).tolist()} ended their episode; "
+                "reset them with reset(options={'reset_mask': mask}) before stepping"
+            )
+        reset_by_mujoco = self._physics(action)
+        final = self._state_out[:, -1]
+        qpos = final[:, 1 : 1 + self._nq]
+        qvel = final[:, 1 + self._nq : 1 + self._nq + self._nv]
+        terms = compute_step(
+            self.template.coefs, self.template.layout, self._sensordata, qpos, qvel, action, reset_by_mujoco, self._terms
+        )
+        stable = ~terms.unstable
+        self._state[:] = final
+        self._obs[stable] = final[stable, 1 : 1 + self._nq + self._nv]
+        self._elapsed += 1
+        np.copyto(self._rewards, terms.reward)
+        np.copyto(self._terminations, terms.terminated)
+        if self.max_episode_steps is None:
+            self._truncations[:] = False
+        else:
+            np.greater_equal(self._elapsed, self.max_episode_steps, out=self._truncations)
+        infos = self._step_infos(terms)
+
+        if to_reset is not None and to_reset.any():
+            self._next_step_resets(to_reset, infos)
+        np.logical_or(self._terminations, self._truncations, out=self._autoreset)
+        if self.autoreset_mode is AutoresetMode.SAME_STEP and self._autoreset.any():
+            infos = self._same_step_resets(infos)
+        return self._obs.copy(), self._rewards.copy(), self._terminations.copy(), self._truncations.copy(), infos
+
+    def _step_infos(self, terms: StepTerms) -> dict[str, Any]:
+        """The single environment's step ``info`` for every world, batched (every mask True)."""
+        values: dict[str, Any] = {key: getattr(terms, key).copy() for key in _TERM_KEYS}
+        values["cost"] = -terms.reward
+        values["x_position"] = self._obs[:, 0].copy()
+        values["root_height"] = self._obs[:, 2].copy()
+        values["unstable"] = terms.unstable.copy()
+        infos: dict[str, Any] = {}
+        for key in INFO_KEYS:
+            infos[key], infos[f"_{key}"] = values[key], self._all.copy()
+        return infos
+
+    def _next_step_resets(self, to_reset: NDArray[np.bool_], infos: dict[str, Any]) -> None:
+        """NEXT_STEP: the worlds that ended last step are reset instead of stepped (their physics is discarded)."""
+        for key in [k for k in infos if not k.startswith("_")]:
+            infos[f"_{key}"][to_reset] = False
+        for i in np.flatnonzero(to_reset):
+            self._add_info(infos, self._reset_world(int(i), None), int(i))
+        self._rewards[to_reset] = 0.0
+        self._terminations[to_reset] = False
+        self._truncations[to_reset] = False
+
+    def _same_step_resets(self, infos: dict[str, Any]) -> dict[str, Any]:
+        """SAME_STEP: reset the worlds whose episode ended; their last observation and info go to final_obs/final_info."""
+        done = self._autoreset.copy()
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        final_info: dict[str, Any] = {}
+        out: dict[str, Any] = {}
+        for key in [k for k in infos if not k.startswith("_")]:
+            final_info[key], final_info[f"_{key}"] = infos[key], done.copy()
+            out[key], out[f"_{key}"] = infos[key].copy(), ~done
+        for i in np.flatnonzero(done):
+            final_obs[i] = self._obs[i].copy()
+            self._add_info(out, self._reset_world(int(i), None), int(i))
+        out["final_obs"], out["_final_obs"] = final_obs, done.copy()
+        out["final_info"], out["_final_info"] = final_info, done.copy()
+        return out
+
+    # ------------------------------------------------------------------------------------------- others
+
+    def render(self) -> tuple[Any, ...] | None:
+        """One frame per world (``render_mode`` ``"rgb_array"`` or ``"depth_array"``), rendered by the single env."""
+        if self.render_mode is None:
+            return None
+        template = self.template
+        frames = []
+        for i in range(self.num_envs):
+            mujoco.mj_setState(template.model, template.data, self._state[i], _FULLPHYSICS)
+            mujoco.mj_forward(template.model, template.data)
+            frames.append(template.render())
+        return tuple(frames)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Stop MuJoCo's thread pool and close the single environment (its renderer)."""
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None  # type: ignore[assignment]
+        self.template.close()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(num_envs={self.num_envs}, nthread={self.nthread})"
+
+
+class GaeHumanoidVectorEnv(GaeVectorEnv):
+    """``GaeHumanoid-v0`` (:class:`gae_envs.humanoid.GaeHumanoidEnv`) as a :class:`GaeVectorEnv`."""
+
+    env_class = GaeHumanoidEnv
+
+
+class GaeTARSVectorEnv(GaeVectorEnv):
+    """``GaeTARS-v0`` (:class:`gae_envs.tars.GaeTARSEnv`) as a :class:`GaeVectorEnv`."""
+
+    env_class = GaeTARSEnv

@@ -6,6 +6,16 @@ the split of wall time between rollout collection and train(), and the peak RSS.
 
     python benchmarks/throughput.py --envs Hopper-v5 GaeHumanoid-v0 --n-envs 1 8 --iterations 5 \
         --json benchmarks/results/throughput.json
+
+``--vec-env batched`` runs the GAE robots on the batched adapter (``sb3_gae.common.vec_env.GaeSB3VecEnv``:
+N worlds per ``mujoco.rollout`` call). ``--batched-report`` measures issue 14's table side by side in one run:
+physics alone (``mj_step`` loop on one core; ``mujoco.rollout`` with 1 and 2 threads), the env rate of
+``DummyVecEnv`` of single envs and of the batched adapter at each ``--n-envs``, and GAETRPO and TRPO training
+rates on the batched path (same network, batch and seed) beside GAETRPO on ``DummyVecEnv`` (the path before
+issue 14), with the goal ratios:
+
+    python benchmarks/throughput.py --batched-report --envs GaeHumanoid-v0 --n-envs 8 32 64 --iterations 5 \
+        --json benchmarks/results/throughput_batched.json
 """
 
 from __future__ import annotations
@@ -19,16 +29,18 @@ import sys
 import time
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import torch as th
 from sb3_contrib import TRPO
 from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import SubprocVecEnv
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
 from torch import nn
 
 import sb3_gae
 from sb3_gae import GAETRPO
+from sb3_gae.common.vec_env import GaeSB3VecEnv
 
 NETWORK = {"net_arch": {"pi": [50, 50], "vf": [50, 50]}, "activation_fn": nn.ReLU}
 # GAETRPO-autograd: GAETRPO with autograd's Fisher / Gauss-Newton products instead of the hand-written ones
@@ -71,7 +83,9 @@ def timed(model: Any) -> dict[str, float]:
     return totals
 
 
-def make_env(env_id: str, n_envs: int, seed: int, vec_env: str) -> Any:
+def make_env(env_id: str, n_envs: int, seed: int, vec_env: str, nthread: int | None = None) -> Any:
+    if vec_env == "batched":
+        return VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=seed, nthread=nthread))
     cls = SubprocVecEnv if vec_env == "subproc" else None
     kwargs: dict[str, Any] = {"vec_env_cls": cls} if cls else {}
     if cls:
@@ -79,9 +93,9 @@ def make_env(env_id: str, n_envs: int, seed: int, vec_env: str) -> Any:
     return make_vec_env(env_id, n_envs=n_envs, seed=seed, **kwargs)
 
 
-def raw_env_rate(env_id: str, n_envs: int, seed: int, vec_env: str, steps: int) -> float:
+def raw_env_rate(env_id: str, n_envs: int, seed: int, vec_env: str, steps: int, nthread: int | None = None) -> float:
     """Transitions per second of the VecEnv alone, stepping pre-sampled random actions."""
-    env = make_env(env_id, n_envs, seed, vec_env)
+    env = make_env(env_id, n_envs, seed, vec_env, nthread)
     env.reset()
     env.action_space.seed(seed)
     actions = [np.stack([env.action_space.sample() for _ in range(n_envs)]) for _ in range(256)]
@@ -94,8 +108,9 @@ def raw_env_rate(env_id: str, n_envs: int, seed: int, vec_env: str, steps: int) 
     return rate
 
 
-def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[str, Any]:
-    env = make_env(env_id, n_envs, args.seed, args.vec_env)
+def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace, vec_env: str | None = None) -> dict[str, Any]:
+    vec_env = vec_env or args.vec_env
+    env = make_env(env_id, n_envs, args.seed, vec_env, args.nthread)
     n_steps = args.n_steps // n_envs
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
     if algo.startswith("GAETRPO") and args.slow_collector:
@@ -120,13 +135,15 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[s
     if profiler is not None:
         profiler.stop()
         os.makedirs(args.profile, exist_ok=True)
-        with open(os.path.join(args.profile, f"{algo}_{env_id}_{n_envs}env.txt"), "w") as handle:
+        name = f"{algo}_{env_id}_{n_envs}env{'_batched' if vec_env == 'batched' else ''}.txt"
+        with open(os.path.join(args.profile, name), "w") as handle:
             handle.write(profiler.output_text(unicode=False, color=False))
     env.close()
     return {
         "algo": algo,
         "env": env_id,
         "n_envs": n_envs,
+        "vec_env": vec_env,
         "steps": total,
         "wall_s": wall,
         "steps_per_s": total / wall,
@@ -140,6 +157,104 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace) -> dict[s
     }
 
 
+def physics_rates(env_id: str, n_worlds: int, steps: int) -> dict[str, float]:
+    """
+    Env steps per second of the physics alone (``frame_skip`` ``mj_step`` calls, zero control, no resets), from
+    the env's reset states: a Python loop of ``mj_step`` on one ``MjData`` (one core: the issue's reference),
+    and ``mujoco.rollout`` of ``n_worlds`` worlds per call with 1 and 2 threads.
+    """
+    import mujoco
+    import mujoco.rollout
+
+    env = gym.make(env_id).unwrapped
+    model, frame_skip = env.model, env.frame_skip
+    env.reset(seed=0)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+    start_state = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, env.data, start_state, spec)
+    rates: dict[str, float] = {}
+    data = mujoco.MjData(model)
+    mujoco.mj_setState(model, data, start_state, spec)
+    n_single = max(1, steps // 4)
+    start = time.perf_counter()
+    for _ in range(n_single):
+        for _ in range(frame_skip):
+            mujoco.mj_step(model, data)
+    rates["mj_step loop, 1 core"] = n_single / (time.perf_counter() - start)
+    for nthread in (1, 2):
+        states = np.tile(start_state, (n_worlds, 1))
+        control = np.zeros((n_worlds, frame_skip, model.nu))
+        state_out = np.zeros((n_worlds, frame_skip, states.shape[1]))
+        sensordata = np.zeros((n_worlds, frame_skip, model.nsensordata))
+        datas = [mujoco.MjData(model) for _ in range(nthread)]
+        with mujoco.rollout.Rollout(nthread=nthread if nthread > 1 else 0) as pool:
+            n_calls = max(1, steps // n_worlds)
+            start = time.perf_counter()
+            for _ in range(n_calls):
+                pool.rollout(
+                    [model] * n_worlds, datas, states, control, nstep=frame_skip, state=state_out, sensordata=sensordata
+                )
+                states[:] = state_out[:, -1]
+            rates[f"rollout {n_worlds} worlds, {nthread} thread(s)"] = n_calls * n_worlds / (time.perf_counter() - start)
+    env.close()
+    return rates
+
+
+def batched_report(args: argparse.Namespace) -> dict[str, Any]:
+    """Issue 14's measurements, side by side in one run (see the module docstring); prints the table."""
+    report: dict[str, Any] = {}
+    steps = args.n_steps * args.iterations
+    label = f" [{args.label}]" if args.label else ""
+    for env_id in args.envs:
+        physics = physics_rates(env_id, max(args.n_envs), steps)
+        one_core = physics["mj_step loop, 1 core"]
+        print(f"\n{env_id}: physics alone (env steps/s, zero control){label}")
+        for name, rate in physics.items():
+            print(f"  {name:<34} {rate:9.0f}")
+        env_rates: dict[str, dict[int, float]] = {"dummy": {}, "batched": {}}
+        print(f"{env_id}: env rate, random actions (transitions/s){label}")
+        print(f"  {'n_envs':>6} {'DummyVecEnv':>12} {'batched':>9} {'batched/dummy':>14}")
+        for n_envs in args.n_envs:
+            for vec_env in ("dummy", "batched"):
+                env_rates[vec_env][n_envs] = raw_env_rate(env_id, n_envs, args.seed, vec_env, steps, args.nthread)
+            dummy, batched = env_rates["dummy"][n_envs], env_rates["batched"][n_envs]
+            print(f"  {n_envs:6d} {dummy:12.0f} {batched:9.0f} {batched / dummy:14.2f}")
+        # training: GAETRPO on DummyVecEnv (the path before issue 14) at the smallest count, then both algorithms batched
+        baseline_n = min(args.n_envs)
+        training = [run("GAETRPO", env_id, baseline_n, args, vec_env="dummy")]
+        for n_envs in args.n_envs:
+            training += [run(algo, env_id, n_envs, args, vec_env="batched") for algo in ("GAETRPO", "TRPO")]
+        baseline = training[0]["steps_per_s"]
+        print(f"{env_id}: training, batch {args.n_steps}, {args.iterations} iterations, {args.threads} torch thread(s){label}")
+        print(
+            f"  {'algo':<8} {'vec env':<8} {'n_envs':>6} {'steps/s':>8} {'/ 1-core physics':>17} {'/ GAETRPO dummy':>16} "
+            f"{'collect %':>10} {'train s/batch':>14}"
+        )
+        for r in training:
+            r["fraction_of_one_core_physics"] = r["steps_per_s"] / one_core
+            r["ratio_to_gaetrpo_dummy"] = r["steps_per_s"] / baseline
+            print(
+                f"  {r['algo']:<8} {r['vec_env']:<8} {r['n_envs']:6d} {r['steps_per_s']:8.0f} "
+                f"{r['fraction_of_one_core_physics']:17.2f} {r['ratio_to_gaetrpo_dummy']:16.2f} "
+                f"{100 * r['collect_fraction']:9.0f}% {r['train_s_per_batch']:14.3f}"
+            )
+        best = max(
+            (r for r in training if r["algo"] == "GAETRPO" and r["vec_env"] == "batched"), key=lambda r: r["steps_per_s"]
+        )
+        for n_envs in args.n_envs:
+            gae = next(r for r in training if r["algo"] == "GAETRPO" and r["vec_env"] == "batched" and r["n_envs"] == n_envs)
+            trpo = next(r for r in training if r["algo"] == "TRPO" and r["n_envs"] == n_envs)
+            print(f"  GAETRPO / TRPO, batched, {n_envs} envs: {gae['steps_per_s'] / trpo['steps_per_s']:.2f}x")
+        print(
+            f"  goals: best GAETRPO batched ({best['n_envs']} envs) / 1-core physics = "
+            f"{best['fraction_of_one_core_physics']:.2f} "
+            f"(target >= 0.5); / GAETRPO on DummyVecEnv at {baseline_n} envs = {best['ratio_to_gaetrpo_dummy']:.2f}x "
+            "(target >= 3x)"
+        )
+        report[env_id] = {"physics": physics, "env_rates": env_rates, "training": training}
+    return report
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--envs", nargs="+", default=["Hopper-v5"])
@@ -149,7 +264,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--iterations", type=int, default=5, help="timed iterations per algorithm")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
-    parser.add_argument("--vec-env", choices=["dummy", "subproc"], default="dummy")
+    parser.add_argument("--vec-env", choices=["dummy", "subproc", "batched"], default="dummy")
+    parser.add_argument("--nthread", type=int, default=None, help="MuJoCo threads of --vec-env batched (default: cores)")
+    parser.add_argument("--batched-report", action="store_true", help="issue 14's side-by-side table (see above)")
+    parser.add_argument("--label", default="", help="where the numbers come from (e.g. 'shared machine'), printed and saved")
     parser.add_argument("--slow-collector", action="store_true", help="GAETRPO with SB3's own collect_rollouts")
     parser.add_argument(
         "--curvature-sub-sampling", type=int, default=1, help="GAETRPO's curvature_sub_sampling_factor (1: full batch)"
@@ -160,7 +278,10 @@ def main(argv: list[str] | None = None) -> int:
     th.set_num_threads(args.threads)
 
     rows: list[dict[str, Any]] = []
-    for env_id in args.envs:
+    report: dict[str, Any] = {}
+    if args.batched_report:
+        report = batched_report(args)
+    for env_id in [] if args.batched_report else args.envs:
         for n_envs in args.n_envs:
             raw = raw_env_rate(env_id, n_envs, args.seed, args.vec_env, steps=args.n_steps * args.iterations)
             results = {algo: run(algo, env_id, n_envs, args) for algo in args.algos}
@@ -200,7 +321,9 @@ def main(argv: list[str] | None = None) -> int:
                 {
                     "command": " ".join([os.path.basename(sys.executable), *sys.argv]),
                     "config": vars(args),
+                    "label": args.label,
                     "results": rows,
+                    "batched_report": report,
                     "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()},
                     "versions": {"sb3_gae": sb3_gae.__version__, "torch": th.__version__},
                 },

@@ -87,7 +87,7 @@ class GaeVectorEnv(VectorEnv):
         validated by the single environment itself
     """
 
-    metadata: ClassVar[dict[str, Any]] = {  # type: ignore[misc]
+    metadata: dict[str, Any] = {  # noqa: RUF012 (as VectorEnv's; replaced per instance)
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": ["rgb_array", "depth_array"],
     }
@@ -173,7 +173,7 @@ class GaeVectorEnv(VectorEnv):
     def _seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
         if seed is None:
             return [None] * self.num_envs
-        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+        if not isinstance(seed, list | tuple):
             return [int(seed) + i for i in range(self.num_envs)]
         seeds = list(seed)
         if len(seeds) != self.num_envs:
@@ -215,19 +215,10 @@ class GaeVectorEnv(VectorEnv):
                 )
         infos: dict[str, Any] = {}
         for i in np.flatnonzero(mask):
-            self._add_info(infos, self._reset_world(int(i), seeds[i]), int(i))
+            infos = self._add_info(infos, self._reset_world(int(i), seeds[i]), int(i))
         self._terminations[mask] = False
         self._truncations[mask] = False
         return self._obs.copy(), infos
-
-    def _add_info(self, infos: dict[str, Any], info: dict[str, Any], i: int) -> None:
-        """Add one world's info to the batched ``infos`` as ``SyncVectorEnv`` does (value array plus ``_key`` mask)."""
-        for key, value in info.items():
-            if key not in infos:
-                infos[key] = np.zeros(self.num_envs, dtype=type(value))
-                infos[f"_{key}"] = np.zeros(self.num_envs, dtype=bool)
-            infos[key][i] = value
-            infos[f"_{key}"][i] = True
 
     # --------------------------------------------------------------------------------------------- step
 
@@ -327,7 +318,7 @@ class GaeVectorEnv(VectorEnv):
         for key in [k for k in infos if not k.startswith("_")]:
             infos[f"_{key}"][to_reset] = False
         for i in np.flatnonzero(to_reset):
-            self._add_info(infos, self._reset_world(int(i), None), int(i))
+            infos = self._add_info(infos, self._reset_world(int(i), None), int(i))
         self._rewards[to_reset] = 0.0
         self._terminations[to_reset] = False
         self._truncations[to_reset] = False
@@ -343,7 +334,7 @@ class GaeVectorEnv(VectorEnv):
             out[key], out[f"_{key}"] = infos[key].copy(), ~done
         for i in np.flatnonzero(done):
             final_obs[i] = self._obs[i].copy()
-            self._add_info(out, self._reset_world(int(i), None), int(i))
+            out = self._add_info(out, self._reset_world(int(i), None), int(i))
         out["final_obs"], out["_final_obs"] = final_obs, done.copy()
         out["final_info"], out["_final_info"] = final_info, done.copy()
         return out

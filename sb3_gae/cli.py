@@ -58,6 +58,7 @@ def _train_preparser() -> argparse.ArgumentParser:
     parser.add_argument("--env", default="CartPole-v1")
     parser.add_argument("-conf", "--conf-file", default=None)
     parser.add_argument("-params", "--hyperparams", nargs="+", default=None)
+    parser.add_argument("--vec-env", default="dummy")
     parser.add_argument("-h", "--help", action="store_true")
     return parser
 
@@ -81,6 +82,10 @@ def train(argv: Sequence[str]) -> int:
         print(f"sb3-gae train: {e}", file=sys.stderr)
         return 2
     known, _ = _train_preparser().parse_known_args(argv)
+    from sb3_gae.common.vec_env import install_zoo_vec_env
+
+    # --vec-env dummy (the default): the GAE robots with n_envs > 1 run batched (mujoco.rollout), the rest on DummyVecEnv
+    install_zoo_vec_env(enabled=known.vec_env == "dummy")
     if known.algo is None:
         argv = ["--algo", ALGO_NAME, *argv]
         known.algo = ALGO_NAME

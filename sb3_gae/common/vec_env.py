@@ -18,7 +18,8 @@ algorithm::
     GAETRPO("MlpPolicy", env, n_steps=64).learn(100_000)
 
 :func:`zoo_vec_env` is the rl-zoo3 hook (``ExperimentManager.default_vec_env_cls``, installed by
-:func:`sb3_gae.zoo.register`): ``sb3-gae train`` runs the two robots on this adapter when ``n_envs > 1``.
+:func:`install_zoo_vec_env`): ``sb3-gae train`` runs the two robots on this adapter when ``n_envs > 1``
+(and ``--vec-env`` is left at ``dummy``).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from gae_envs import ENV_IDS
 from gae_envs.vector import GaeVectorEnv
 
-__all__ = ["GaeSB3VecEnv", "zoo_vec_env"]
+__all__ = ["GaeSB3VecEnv", "install_zoo_vec_env", "zoo_vec_env"]
 
 #: single-environment attributes that are per-world state, not shared configuration (get_attr refuses them)
 _PER_WORLD_ATTRIBUTES = ("data", "np_random", "np_random_seed", "state_vector", "root_height")
@@ -91,6 +92,7 @@ class GaeSB3VecEnv(VecEnv):
         self.venv = venv
         super().__init__(n_envs, venv.single_observation_space, venv.single_action_space)
         self.metadata = venv.template.metadata
+        self.spec = venv.spec  # the env id for VecMonitor's file header
         self._actions: np.ndarray | None = None
         self._step_keys = venv.info_keys
         if seed is not None:
@@ -129,9 +131,9 @@ class GaeSB3VecEnv(VecEnv):
             info_list.append(info)
         if len(done_rows):
             reset_infos = _info_list({k: v for k, v in infos.items() if "final_" not in k}, self.num_envs)
-            for i in done_rows:
-                info_list[i]["terminal_observation"] = infos["final_obs"][i]
-                self.reset_infos[i] = reset_infos[i]
+            for row in done_rows.tolist():
+                info_list[row]["terminal_observation"] = infos["final_obs"][row]
+                self.reset_infos[row] = reset_infos[row]
         return obs, rewards.astype(np.float32), dones, info_list
 
     def close(self) -> None:
@@ -164,7 +166,9 @@ class GaeSB3VecEnv(VecEnv):
             "create a new GaeSB3VecEnv with other env_kwargs"
         )
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         """``"render"`` (one frame per index); any other method is refused (there is no single env per world)."""
         if method_name != "render":
             raise AttributeError(
@@ -223,3 +227,21 @@ def zoo_vec_env(env_fns: list[Callable[[], gym.Env]], **vec_env_kwargs: Any) -> 
     env_kwargs = {k: v for k, v in spec.kwargs.items() if not (k == "render_mode" and v not in ("rgb_array", "depth_array"))}
     venv = GaeSB3VecEnv(spec.id, n_envs=len(env_fns), max_episode_steps=spec.max_episode_steps, env_kwargs=env_kwargs)
     return VecMonitor(venv, filename=filename, info_keywords=info_keywords)
+
+
+def install_zoo_vec_env(enabled: bool = True) -> None:
+    """
+    Make :func:`zoo_vec_env` rl-zoo3's ``ExperimentManager.default_vec_env_cls`` (its hook for special VecEnvs,
+    which rl-zoo3 then uses instead of its ``--vec-env`` choice), or remove it again with ``enabled=False``.
+    A hook installed by someone else is left alone. ``sb3-gae train`` installs it unless ``--vec-env subproc``
+    is given.
+
+    :param enabled: install (True) or remove (False) the hook
+    """
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    if enabled and ExperimentManager.default_vec_env_cls is None:
+        # a staticmethod: rl-zoo3 reads it through the instance (self.default_vec_env_cls)
+        ExperimentManager.default_vec_env_cls = staticmethod(zoo_vec_env)  # type: ignore[assignment]
+    elif not enabled and ExperimentManager.default_vec_env_cls is zoo_vec_env:  # type: ignore[comparison-overlap]
+        ExperimentManager.default_vec_env_cls = None

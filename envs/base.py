@@ -29,9 +29,9 @@ ASSETS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 # MuJoCo's own instability reports: a NaN, inf or huge (> mjMAXVAL) value in qpos, qvel or qacc.
 # MuJoCo resets mjData to the model's default pose when it raises one (auto-reset), so the state
 # stays finite, but the episode is over.
-_INSTABILITY_WARNINGS = np.array(
-    [mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQACC], dtype=np.intp
-)
+_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
+_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
+_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
 
 def asset_path(file_name: str) -> str:
@@ -131,6 +131,8 @@ class GaeLocomotionEnv(MujocoEnv):
         self._qpos = self.data.qpos[np.newaxis]  # views of MjData's own arrays
         self._qvel = self.data.qvel[np.newaxis]
         self._warning_number = self.data.warning.number  # view: MuJoCo's warning counters
+        self._control_dt = self.dt
+        self._half_timestep = 0.5 * self.model.opt.timestep
         self._last_finite_obs = self._get_obs()
         self._warnings_seen = self._instability_count()
 
@@ -150,7 +152,8 @@ class GaeLocomotionEnv(MujocoEnv):
         return np.concatenate([self.data.qpos, self.data.qvel])
 
     def _instability_count(self) -> int:
-        return int(self._warning_number[_INSTABILITY_WARNINGS].sum())
+        number = self._warning_number
+        return int(number[_BADQPOS]) + int(number[_BADQVEL]) + int(number[_BADQACC])
 
     # ------------------------------------------------------------------ step
 
@@ -170,7 +173,7 @@ class GaeLocomotionEnv(MujocoEnv):
         # an auto-reset puts time back to 0 (both paths check this); the warning counters catch the rest
         self._warnings_seen = self._instability_count()
         self._caller_unstable[0] = self._warnings_seen > warnings_before or (
-            abs(data.time - time_before - self.dt) > 0.5 * model.opt.timestep
+            abs(data.time - time_before - self._control_dt) > self._half_timestep
         )
         terms = compute_step(
             self.coefs, self.layout, sensordata, self._qpos, self._qvel, self._action, self._caller_unstable, self._terms
@@ -189,7 +192,6 @@ class GaeLocomotionEnv(MujocoEnv):
             "reward_alive": float(terms.reward_alive[0]),
             "cost": float(-reward),
             "x_velocity": float(terms.x_velocity[0]),
-            "impact_force": float(terms.impact_force[0]),
             "x_position": float(observation[0]),
             "root_height": float(observation[2]),
             "unstable": unstable,

@@ -109,15 +109,21 @@ class Coefficients:
     terminate_when_fallen: bool = True
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SensorLayout:
     """Where :func:`compute_step` finds its quantities in ``sensordata``, and the model constants it needs.
+
+    The addresses are folded into two matrices so that a step's reductions are a few array operations
+    whatever the batch size: ``sensordata @ pick`` gives per substep the columns (v_x, F_x, F_y, F_z, τ_1 … τ_nu),
+    F the sum over the feet/blocks of their net contact forces; ``(those columns 1:)² @ fold`` gives (‖τ‖², ‖F‖²).
 
     :param com_vel_x: address of the centre-of-mass x velocity (``com_vel`` sensor)
     :param impact: addresses of the net contact force of each foot/block, shape (groups, 3)
     :param torque: addresses of the joint torques, shape (nu,)
     :param weight: the robot's weight m·g (N), the static load of the feet
     :param max_torque_sq: ``Σ gear²``, the largest ‖τ‖² an action in [-1, 1] can apply (charged for a non-finite action)
+    :param pick: (nsensordata, 4 + nu), 0/1 entries
+    :param fold: (3 + nu, 2), 0/1 entries
     """
 
     com_vel_x: int
@@ -125,6 +131,8 @@ class SensorLayout:
     torque: NDArray[np.intp]
     weight: float
     max_torque_sq: float
+    pick: NDArray[np.float64]
+    fold: NDArray[np.float64]
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, root_body: str) -> SensorLayout:
@@ -141,36 +149,67 @@ class SensorLayout:
                 "the model needs the sensors com_vel (subtreelinvel of the root), impact_<group> (contact, "
                 f"netforce) and torque_<joint> (jointactuatorfrc) for every actuator; it has {sensor_names}"
             )
+        com_vel_x = address("com_vel")
         impact = np.array([[address(name) + i for i in range(3)] for name in impact_names], dtype=np.intp)
+        torque = np.array([address(name) for name in torque_names], dtype=np.intp)
+        nu = len(torque)
+        pick = np.zeros((model.nsensordata, 4 + nu))
+        pick[com_vel_x, 0] = 1.0
+        for group in impact:
+            pick[group, [1, 2, 3]] = 1.0
+        pick[torque, 4 + np.arange(nu)] = 1.0
+        fold = np.zeros((3 + nu, 2))
+        fold[3:, 0] = 1.0
+        fold[:3, 1] = 1.0
         root = model.body(root_body).id
         return cls(
-            com_vel_x=address("com_vel"),
+            com_vel_x=com_vel_x,
             impact=impact,
-            torque=np.array([address(name) for name in torque_names], dtype=np.intp),
+            torque=torque,
             weight=float(model.body_subtreemass[root] * -model.opt.gravity[2]),
             max_torque_sq=float(np.sum(model.actuator_gear[:, 0] ** 2)),
+            pick=pick,
+            fold=fold,
         )
 
 
 class StepTerms:
     """Preallocated outputs of :func:`compute_step` for a batch of ``batch_size`` worlds (arrays of shape (B,)).
 
-    ``reward`` is the exact float sum ``reward_forward + reward_ctrl + reward_impact + reward_alive``;
-    ``impact_force`` is the per-step root mean square of the net foot force in excess of the weight (N).
+    ``reward`` is the exact float sum ``reward_forward + reward_ctrl + reward_impact + reward_alive`` (left
+    to right); ``x_velocity`` the mean centre-of-mass x velocity (m/s). The work arrays are allocated on the
+    first call.
     """
 
     def __init__(self, batch_size: int) -> None:
         shape = (batch_size,)
+        self._terms = np.zeros((batch_size, 4))  # forward, ctrl, impact, alive: summed in this order
         self.reward = np.zeros(shape)
-        self.reward_forward = np.zeros(shape)
-        self.reward_ctrl = np.zeros(shape)
-        self.reward_impact = np.zeros(shape)
-        self.reward_alive = np.zeros(shape)
+        self.reward_forward = self._terms[:, 0]
+        self.reward_ctrl = self._terms[:, 1]
+        self.reward_impact = self._terms[:, 2]
+        self.reward_alive = self._terms[:, 3]
         self.x_velocity = np.zeros(shape)
-        self.impact_force = np.zeros(shape)
         self.terminated = np.zeros(shape, dtype=bool)
         self.unstable = np.zeros(shape, dtype=bool)
-        self._fallen = np.zeros(shape, dtype=bool)
+        self._finite = np.zeros(shape, dtype=bool)
+        self._scratch = np.zeros(shape)
+        self._sums = np.zeros((batch_size, 3))  # per world: Σ_k v_x, Σ_k ‖τ‖², Σ_k e²
+        self._picked: NDArray[np.float64] | None = None
+        self._coefs: Coefficients | None = None
+
+    def _allocate(self, substeps: int, layout: SensorLayout) -> None:
+        batch_size = self.reward.shape[0]
+        self._picked = np.zeros((batch_size, substeps, layout.pick.shape[1]))
+        self._squares = np.zeros((batch_size, substeps, layout.pick.shape[1] - 1))
+        self._folded = np.zeros((batch_size, substeps, 3))  # v_x, ‖τ‖², e² per substep
+        self._coefs = None  # the per-step weights depend on the substeps too
+
+    def _set_coefficients(self, coefs: Coefficients, substeps: int) -> None:
+        # Σ_k over the substeps -> the three weighted means: forward, ctrl, impact
+        self._per_step = np.array([coefs.forward_reward_weight, -coefs.ctrl_cost_weight, -coefs.impact_cost_weight])
+        self._per_step /= substeps
+        self._coefs = coefs
 
 
 def compute_step(
@@ -187,7 +226,7 @@ def compute_step(
 
     - ``x_velocity``: the centre-of-mass x velocity averaged over the ``K`` substeps (m/s);
     - ``reward_forward = forward_reward_weight · x_velocity``;
-    - ``reward_ctrl = −ctrl_cost_weight · ‖τ‖²``, τ the joint torques, averaged over the substeps;
+    - ``reward_ctrl = −ctrl_cost_weight · ‖τ‖²``, τ the joint torques, ‖τ‖² averaged over the substeps;
     - ``reward_impact = −impact_cost_weight · e²``, with ``e = max(0, ‖Σ_feet f‖ − m g)`` the net contact force
       of the floor on the feet in excess of the robot's weight, e² averaged over the substeps. By Newton's
       second law, when only the feet touch, ``Σ f − m g`` is the robot's mass times the acceleration of its
@@ -210,41 +249,49 @@ def compute_step(
     :param out: the preallocated outputs, filled in place
     :return: ``out``
     """
-    np.logical_not(np.isfinite(action).all(axis=1), out=out.unstable)
-    out.unstable |= unstable
-    out.unstable |= ~np.isfinite(qpos).all(axis=1)
-    out.unstable |= ~np.isfinite(qvel).all(axis=1)
-    stable = ~out.unstable
+    substeps = sensordata.shape[1]
+    if out._picked is None or out._picked.shape[1] != substeps:
+        out._allocate(substeps, layout)
+    if out._coefs is not coefs:
+        out._set_coefficients(coefs, substeps)
+    picked, squares, folded, sums = out._picked, out._squares, out._folded, out._sums
+    assert picked is not None
 
-    # centre-of-mass x velocity, mean over the substeps
-    np.mean(sensordata[:, :, layout.com_vel_x], axis=1, out=out.x_velocity)
-    out.x_velocity *= stable
-    np.multiply(out.x_velocity, coefs.forward_reward_weight, out=out.reward_forward)
+    # per substep: v_x, F (3), τ (nu) -> v_x, ‖τ‖², e² = max(0, ‖F‖ − m g)²
+    np.matmul(sensordata, layout.pick, out=picked)
+    np.square(picked[:, :, 1:], out=squares)
+    np.matmul(squares, layout.fold, out=folded[:, :, 1:])  # ‖τ‖², ‖F‖²
+    force = folded[:, :, 2]
+    np.sqrt(force, out=force)
+    force -= layout.weight
+    np.maximum(force, 0.0, out=force)
+    np.square(force, out=force)
+    folded[:, :, 0] = picked[:, :, 0]
+    np.add.reduce(folded, axis=1, out=sums)
 
-    # joint torques: mean over the substeps of ‖τ‖²; the largest one for an unstable world
-    torque = sensordata[:, :, layout.torque]
-    torque_sq = np.einsum("bkj,bkj->b", torque, torque) / sensordata.shape[1]
-    torque_sq = np.where(stable, torque_sq, layout.max_torque_sq)
-    np.multiply(torque_sq, -coefs.ctrl_cost_weight, out=out.reward_ctrl)
+    np.multiply(sums, out._per_step, out=out._terms[:, :3])  # forward, ctrl, impact
+    np.multiply(sums[:, 0], 1.0 / substeps, out=out.x_velocity)
 
-    # impact: net foot force in excess of the weight, squared, mean over the substeps
-    net_force = sensordata[:, :, layout.impact].sum(axis=2)  # (B, K, 3)
-    excess = np.sqrt(np.einsum("bki,bki->bk", net_force, net_force)) - layout.weight
-    np.maximum(excess, 0.0, out=excess)
-    np.sqrt(np.einsum("bk,bk->b", excess, excess) / sensordata.shape[1], out=out.impact_force)
-    out.impact_force *= stable
-    np.square(out.impact_force, out=out.reward_impact)
-    out.reward_impact *= -coefs.impact_cost_weight
+    # unstable: flagged by the caller, or a non-finite action or final state (a NaN anywhere makes the sum NaN)
+    np.add.reduce(action, axis=1, out=out._scratch)
+    out._scratch += np.add.reduce(qpos, axis=1)
+    out._scratch += np.add.reduce(qvel, axis=1)
+    np.isfinite(out._scratch, out=out._finite)
+    np.logical_or(unstable, ~out._finite, out=out.unstable)
 
-    np.less(qpos[:, 2], coefs.fall_threshold, out=out._fallen)
-    out._fallen &= coefs.terminate_when_fallen
-    np.logical_or(out.unstable, out._fallen, out=out.terminated)
+    if coefs.terminate_when_fallen:
+        np.less(qpos[:, 2], coefs.fall_threshold, out=out.terminated)
+        out.terminated |= out.unstable
+    else:
+        out.terminated[:] = out.unstable
     np.multiply(~out.terminated, coefs.alive_reward, out=out.reward_alive)
 
-    # the exact float sum of the four terms, in this order (tests check it with ==)
-    np.add(out.reward_forward, out.reward_ctrl, out=out.reward)
-    out.reward += out.reward_impact
-    out.reward += out.reward_alive
+    if out.unstable.any():
+        out._terms[out.unstable, :3] = (0.0, -coefs.ctrl_cost_weight * layout.max_torque_sq, 0.0)
+        out.x_velocity[out.unstable] = 0.0
+
+    # the exact float sum of the four terms, left to right (tests check it with ==)
+    np.add.reduce(out._terms, axis=1, out=out.reward)
     return out
 
 

@@ -20,12 +20,18 @@ import gae_envs
 from gae_envs.base import GaeLocomotionEnv
 from gae_envs.humanoid import GaeHumanoidEnv
 from gae_envs.tars import GaeTARSEnv
+from gae_envs.terms import validate_env_kwargs
 
 ENV_IDS = ["GaeHumanoid-v0", "GaeTARS-v0"]
 # id -> (class, obs dim, action dim, nq, nv)
 SPECS = {
     "GaeHumanoid-v0": (GaeHumanoidEnv, 33, 10, 17, 16),
     "GaeTARS-v0": (GaeTARSEnv, 21, 4, 11, 10),
+}
+# the geoms whose impacts the paper's cost charges: the feet, the four block ends for TARS
+FEET = {
+    "GaeHumanoid-v0": ("foot_left", "foot_right"),
+    "GaeTARS-v0": ("block_outer_left", "block_inner_left", "block_inner_right", "block_outer_right"),
 }
 REWARD_TERMS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive")
 
@@ -169,24 +175,76 @@ def test_tars_blocks_share_one_axle():
 # ------------------------------------------------------------------------------------- rewards
 
 
+def brute_force_step(env: GaeLocomotionEnv, reference: mujoco.MjData, action: np.ndarray) -> dict[str, float]:
+    """The step's four terms recomputed from MuJoCo state alone, independently of the env's sensors and gae_envs.terms.
+
+    ``reference`` holds the state before the step. Before each substep: ``mj_forward``, then the net contact
+    force of the floor on each foot/block from ``mj_contactForce`` (contact frame -> world, sign by which geom
+    is the foot), the centre-of-mass velocity from the subtree-COM Jacobian times qvel, the torques as
+    gear × clamped control. Then ``mj_step``.
+    """
+    model, coefs = env.model, env.coefs
+    floor = model.geom("floor").id
+    feet = [model.geom(name).id for name in FEET[env.spec.id]]
+    root = model.body(env.root_body).id
+    weight = model.body_subtreemass[root] * -model.opt.gravity[2]
+    gear = model.actuator_gear[:, 0]
+    jacp = np.zeros((3, model.nv))
+    wrench = np.zeros(6)
+    reference.ctrl[:] = action
+    velocities, torque_sq, excess_sq = [], [], []
+    for _ in range(env.frame_skip):
+        mujoco.mj_forward(model, reference)
+        net = np.zeros(3)
+        for i in range(reference.ncon):
+            contact = reference.contact[i]
+            pair = {int(contact.geom1), int(contact.geom2)}
+            if floor not in pair or not pair & set(feet):
+                continue
+            mujoco.mj_contactForce(model, reference, i, wrench)
+            force_on_geom2 = contact.frame.reshape(3, 3).T @ wrench[:3]
+            net += force_on_geom2 if int(contact.geom2) != floor else -force_on_geom2
+        mujoco.mj_jacSubtreeCom(model, reference, jacp, root)
+        velocities.append(float((jacp @ reference.qvel)[0]))
+        torque_sq.append(float(np.sum((gear * np.clip(action, -1.0, 1.0)) ** 2)))
+        excess_sq.append(max(0.0, float(np.linalg.norm(net)) - weight) ** 2)
+        mujoco.mj_step(model, reference)
+    fallen = reference.qpos[2] < coefs.fall_threshold and coefs.terminate_when_fallen
+    return {
+        "x_velocity": float(np.mean(velocities)),
+        "reward_forward": coefs.forward_reward_weight * float(np.mean(velocities)),
+        "reward_ctrl": -coefs.ctrl_cost_weight * float(np.mean(torque_sq)),
+        "reward_impact": -coefs.impact_cost_weight * float(np.mean(excess_sq)),
+        "reward_alive": 0.0 if fallen else coefs.alive_reward,
+    }
+
+
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_reward_is_exact_sum_of_info_terms(env_id):
+def test_reward_terms_match_a_brute_force_recomputation(env_id):
+    """Each term against MuJoCo's contact forces, Jacobians and controls; the reward is their exact sum."""
     env = gym.make(env_id)
+    raw = env.unwrapped
+    reference = mujoco.MjData(raw.model)
     env.reset(seed=1)
-    env.action_space.seed(1)
-    alive_reward = env.unwrapped._alive_reward
-    for _ in range(200):
-        _, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        total = info["reward_forward"] + info["reward_ctrl"] + info["reward_impact"] + info["reward_alive"]
-        assert reward == total
+    rng = np.random.default_rng(1)
+    touched_down = False
+    for t in range(300):
+        # random actions, with bursts of full torque that make the feet stamp and the robot fall
+        action = (rng.uniform(-1.0, 1.0, size=raw.model.nu) * (3.0 if t % 50 < 5 else 1.0)).astype(np.float32)
+        mujoco.mj_copyData(reference, raw.model, raw.data)
+        expected = brute_force_step(raw, reference, action.astype(np.float64))
+        _, reward, terminated, truncated, info = env.step(action)
+        np.testing.assert_array_equal(raw.data.qpos, reference.qpos)  # the same physics
+        for key, value in expected.items():
+            assert info[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+        assert reward == info["reward_forward"] + info["reward_ctrl"] + info["reward_impact"] + info["reward_alive"]
         assert info["cost"] == -reward
-        assert info["reward_ctrl"] <= 0.0
-        assert info["reward_impact"] <= 0.0
-        assert info["reward_alive"] == (0.0 if terminated else alive_reward)
-        assert info["reward_forward"] == env.unwrapped._forward_reward_weight * info["x_velocity"]
-        assert info["x_position"] == env.unwrapped.data.qpos[0]
+        assert info["x_position"] == raw.data.qpos[0] and info["root_height"] == raw.data.qpos[2]
+        assert terminated == (info["reward_alive"] == 0.0)
+        touched_down |= info["reward_impact"] < -0.01
         if terminated or truncated:
             env.reset()
+    assert touched_down  # the impact term was exercised, not only its zero
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -199,42 +257,42 @@ def test_torque_cost_grows_with_action_and_is_the_squared_torque(env_id):
         action = np.full(env.action_space.shape, magnitude, dtype=np.float32)
         info = env.step(action)[4]
         clipped = np.clip(action, -1.0, 1.0)
-        assert info["reward_ctrl"] == pytest.approx(-env._ctrl_cost_weight * np.sum((gear * clipped) ** 2), rel=1e-12)
+        expected = -env.coefs.ctrl_cost_weight * np.sum((gear * clipped) ** 2)
+        assert info["reward_ctrl"] == pytest.approx(expected, rel=1e-12)
         costs.append(-info["reward_ctrl"])
     assert costs[0] == 0.0
     assert costs[0] < costs[1] < costs[2]
     assert costs[3] == pytest.approx(costs[2] / 0.81)  # actions are clipped to [-1, 1]
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
-def test_impact_cost_grows_when_dropped(env_id):
-    env = make_unwrapped(env_id)
-
-    def worst_impact(drop_height: float) -> float:
-        env.reset(seed=0)
-        qpos = env.data.qpos.copy()
-        qpos[2] += drop_height
-        env.set_state(qpos, np.zeros(env.model.nv))
-        return max(-env.step(zero_action(env))[4]["reward_impact"] for _ in range(40))
-
-    standing, dropped = worst_impact(0.0), worst_impact(0.3)
-    assert standing > 0.0  # standing on the feet / block ends costs a little
-    assert dropped > 3.0 * standing
+def hold_pose(env: GaeLocomotionEnv, obs: np.ndarray) -> np.ndarray:
+    """Joint-space PD towards the reference pose (every hinge at 0), as an action."""
+    nq, gear = env.model.nq, env.model.actuator_gear[:, 0]
+    return np.clip((-60.0 * obs[7:nq] - 3.0 * obs[nq + 6 :]) / gear, -1.0, 1.0).astype(np.float32)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_impact_cost_of_quiet_standing_is_below_alive_bonus(env_id):
-    """Learnability: under the defaults, standing still pays (alive bonus > impact cost of the robot's weight)."""
+def test_impact_term_is_zero_when_standing_and_large_at_a_touchdown(env_id):
+    """The impact term measures impacts: ≈ 0 while the robot's weight rests on its feet, large when it lands."""
     env = make_unwrapped(env_id)
     env.reset(seed=0)
-    for _ in range(30):  # let the reset noise settle
-        env.step(zero_action(env))
-    info = env.step(zero_action(env))[4]
-    weight = env.model.body_subtreemass[env._root_id] * -env.model.opt.gravity[2]
-    n_groups = len(env.impact_geoms)
-    # weight shared equally among the feet / blocks is the smallest ‖f‖² that carries the robot
-    assert -info["reward_impact"] >= 0.9 * env._impact_cost_weight * weight**2 / n_groups
-    assert -info["reward_impact"] < env._alive_reward
+    standing, load = [], []
+    for _ in range(100):
+        _, _, terminated, _, info = env.step(zero_action(env))
+        assert not terminated
+        standing.append(-info["reward_impact"])
+        load.append(np.linalg.norm(sum(env.data.sensordata[group] for group in env.layout.impact)))
+    # quiet support once the start has settled: far below a thousandth of the alive bonus per step
+    assert max(standing[60:]) < 1e-3 * env.coefs.alive_reward
+    # meanwhile the feet carry the robot's weight: the term is not a cost on the static load
+    assert np.mean(load[60:]) == pytest.approx(env.layout.weight, rel=0.05)
+
+    qpos = env.data.qpos.copy()
+    qpos[2] += 0.3  # drop from 30 cm
+    env.set_state(qpos, np.zeros(env.model.nv))
+    landing = [-env.step(zero_action(env))[4]["reward_impact"] for _ in range(40)]
+    assert max(landing) > 0.2 * env.coefs.alive_reward
+    assert max(landing) > 1e3 * max(standing[60:])
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -285,15 +343,26 @@ def test_pickle_round_trip(env_id):
     env = gym.make(env_id, ctrl_cost_weight=3e-4, fall_threshold=0.1, reset_noise_scale=0.05).unwrapped
     clone = pickle.loads(pickle.dumps(env))
     assert type(clone) is type(env)
-    for name in ("_ctrl_cost_weight", "_impact_cost_weight", "_alive_reward", "_fall_threshold", "_reset_noise_scale"):
-        assert getattr(clone, name) == getattr(env, name)
-    assert clone._ctrl_cost_weight == 3e-4 and clone._fall_threshold == 0.1
+    assert clone.coefs == env.coefs and clone.reset_noise_scale == env.reset_noise_scale == 0.05
+    assert clone.coefs.ctrl_cost_weight == 3e-4 and clone.coefs.fall_threshold == 0.1
     np.testing.assert_array_equal(env.reset(seed=7)[0], clone.reset(seed=7)[0])
     action = np.full(env.action_space.shape, 0.5, dtype=np.float32)
     np.testing.assert_array_equal(env.step(action)[0], clone.step(action)[0])
 
 
 # ------------------------------------------------------------------------------- starting state
+
+
+def floor_gap(env: GaeLocomotionEnv) -> float:
+    """Signed distance (m) between the floor and the robot's lowest colliding geom, from MuJoCo's geom distance."""
+    model, data = env.model, env.data
+    floor = model.geom("floor").id
+    mujoco.mj_kinematics(model, data)
+    return min(
+        mujoco.mj_geomDistance(model, data, floor, g, 10.0, None)
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] > 0 and model.geom_contype[g] | model.geom_conaffinity[g]
+    )
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -307,13 +376,32 @@ def test_reset_noise_lies_within_its_scale(env_id, scale):
         obs, _ = env.reset(seed=seed)
         qpos, qvel = obs[:nq], obs[nq:]
         assert np.linalg.norm(qpos[3:7]) == pytest.approx(1.0)
-        assert np.all(np.abs(qpos - reference) <= scale + 1e-12)
+        # root x-y and hinges: additive noise; the root height is the one at which the robot touches the floor
+        assert np.all(np.abs(qpos[[0, 1]] - reference[[0, 1]]) <= scale + 1e-12)
+        assert np.all(np.abs(qpos[7:] - reference[7:]) <= scale + 1e-12)
         assert np.all(np.abs(qvel) <= scale + 1e-12)
+        # a rotation vector in the cube of half-width scale rotates by at most sqrt(3) scale
+        assert 2.0 * np.arccos(min(1.0, abs(float(np.dot(qpos[3:7], reference[3:7]))))) <= np.sqrt(3) * scale + 1e-9
         deviations.append(np.abs(obs - np.append(reference, np.zeros(env.model.nv))).max())
     if scale == 0.0:
-        assert max(deviations) == 0.0
+        assert max(deviations) == pytest.approx(0.0, abs=1e-12)
     else:
         assert min(deviations) > 0.3 * scale  # the noise is really there
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("scale", [0.02, 0.1])
+def test_reset_never_starts_inside_the_floor(env_id, scale):
+    """Over many seeds the lowest foot/block touches the floor: no penetration, no drop, no impact at the start."""
+    env = make_unwrapped(env_id, reset_noise_scale=scale)
+    first_impacts = []
+    for seed in range(100):
+        env.reset(seed=seed)
+        assert floor_gap(env) == pytest.approx(0.0, abs=1e-9)
+        if seed < 10 and scale == 0.02:  # the default
+            first_impacts.append(-env.step(zero_action(env))[4]["reward_impact"])
+    # the first step settles the robot on its feet: far cheaper than one alive bonus
+    assert scale != 0.02 or max(first_impacts) < 0.25 * env.coefs.alive_reward
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -325,7 +413,7 @@ def test_reference_stands(env_id):
     for _ in range(standing_steps):
         _, _, terminated, _, info = env.step(zero_action(env))
         assert not terminated
-        assert info["reward_alive"] == env._alive_reward
+        assert info["reward_alive"] == env.coefs.alive_reward
     reference_height = env.reference_qpos[2]
     assert env.root_height > 0.9 * reference_height
 
@@ -360,7 +448,7 @@ def test_robot_lying_on_the_floor_terminates(env_id):
     assert terminated and not truncated
     assert not info["unstable"]
     assert info["reward_alive"] == 0.0
-    assert info["root_height"] < env._fall_threshold
+    assert info["root_height"] < env.coefs.fall_threshold
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
@@ -419,12 +507,65 @@ def test_forced_instability_ends_the_episode(env_id, bad_value, tmp_path, monkey
     assert not env.step(zero_action(env))[4]["unstable"]
 
 
-def test_nan_action_does_not_poison_the_state(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    env = make_unwrapped("GaeTARS-v0")
-    env.reset(seed=0)
-    obs, reward, _, _, _ = env.step(np.full(env.action_space.shape, np.nan, dtype=np.float32))
-    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_action_is_unstable_and_ends_the_episode(env_id, bad, tmp_path, monkeypatch):
+    """MuJoCo would zero a NaN control silently, the cheapest torque there is: the step is flagged instead."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory
+    env = make_unwrapped(env_id)
+    obs_before, _ = env.reset(seed=0)
+    action = zero_action(env)
+    action[1] = bad
+    obs, reward, terminated, truncated, info = env.step(action)
+    assert info["unstable"] is True and terminated and not truncated
+    np.testing.assert_array_equal(obs, obs_before)  # the last finite observation
+    assert np.isfinite(reward)
+    assert info["reward_forward"] == info["reward_impact"] == info["reward_alive"] == 0.0
+    # no free control cost: the largest one any action in [-1, 1] can have
+    gear = env.model.actuator_gear[:, 0]
+    assert info["reward_ctrl"] == pytest.approx(-env.coefs.ctrl_cost_weight * np.sum(gear**2), rel=1e-12)
+    assert reward < 0.0
+    env.reset(seed=1)
+    assert not env.step(zero_action(env))[4]["unstable"]
+
+
+GOOD_KWARGS = dict(
+    frame_skip=2,
+    forward_reward_weight=1.0,
+    ctrl_cost_weight=1e-5,
+    impact_cost_weight=1e-5,
+    alive_reward=1.0,
+    fall_threshold=0.5,
+    reset_noise_scale=0.02,
+    terminate_when_fallen=True,
+)
+BAD_KWARGS = [
+    (name, value)
+    for name in (
+        "forward_reward_weight",
+        "ctrl_cost_weight",
+        "impact_cost_weight",
+        "alive_reward",
+        "fall_threshold",
+        "reset_noise_scale",
+    )
+    for value in (np.nan, np.inf, -np.inf, -1e-3, "1")
+] + [("frame_skip", 0), ("frame_skip", -2), ("frame_skip", 1.5), ("frame_skip", True), ("terminate_when_fallen", "no")]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize(("name", "value"), BAD_KWARGS)
+def test_bad_keyword_raises_value_error_naming_it(env_id, name, value):
+    with pytest.raises(ValueError, match=name):
+        gym.make(env_id, **{name: value})
+
+
+def test_validation_is_one_function():
+    """The checks the envs run are gae_envs.terms.validate_env_kwargs (the batched env calls the same one)."""
+    validate_env_kwargs(**GOOD_KWARGS)
+    for name, value in BAD_KWARGS:
+        with pytest.raises(ValueError, match=name):
+            validate_env_kwargs(**{**GOOD_KWARGS, name: value})
 
 
 # ------------------------------------------------------------------------------------ rendering

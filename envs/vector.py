@@ -40,7 +40,7 @@ __all__ = ["INFO_KEYS", "GaeHumanoidVectorEnv", "GaeTARSVectorEnv", "GaeVectorEn
 _FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
 #: the info keys a step reports for every world (the single environment's ``info``)
-_TERM_KEYS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive", "x_velocity", "impact_force")
+_TERM_KEYS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive", "x_velocity")
 #: every key of a step's info, in the single environment's order
 INFO_KEYS = (*_TERM_KEYS[:4], "cost", *_TERM_KEYS[4:], "x_position", "root_height", "unstable")
 

@@ -307,7 +307,7 @@ def test_algorithms_train_on_the_adapter_under_vec_normalize(algo: str) -> None:
 
     env = VecNormalize(VecMonitor(GaeSB3VecEnv("GaeHumanoid-v0", n_envs=4, seed=0, max_episode_steps=40)))
     cls = GAETRPO if algo == "GAETRPO" else TRPO
-    model = cls("MlpPolicy", env, n_steps=32, batch_size=128, seed=0, device="cpu")
+    model = cls("MlpPolicy", env, n_steps=32, seed=0, device="cpu")
     model.learn(3 * 128)
     assert model.num_timesteps == 3 * 128
     assert len(model.ep_info_buffer) > 0  # VecMonitor saw finished episodes through the adapter

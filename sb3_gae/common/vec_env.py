@@ -104,7 +104,9 @@ class GaeSB3VecEnv(VecEnv):
         """Reset every world (with the seeds given to :meth:`seed`, used once); the infos go to ``reset_infos``."""
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         obs, infos = self.venv.reset(seed=seeds)
-        self.reset_infos = _info_list(infos, self.num_envs)
+        rows = list(range(self.num_envs))
+        reset_infos = _info_list(infos, rows)
+        self.reset_infos = [reset_infos[row] for row in rows]
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -130,8 +132,9 @@ class GaeSB3VecEnv(VecEnv):
             info["TimeLimit.truncated"] = time_limit[i]
             info_list.append(info)
         if len(done_rows):
-            reset_infos = _info_list({k: v for k, v in infos.items() if "final_" not in k}, self.num_envs)
-            for row in done_rows.tolist():
+            rows = done_rows.tolist()
+            reset_infos = _info_list(infos, rows)
+            for row in rows:
                 info_list[row]["terminal_observation"] = infos["final_obs"][row]
                 self.reset_infos[row] = reset_infos[row]
         return obs, rewards.astype(np.float32), dones, info_list
@@ -183,15 +186,12 @@ class GaeSB3VecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
 
-def _info_list(infos: dict[str, Any], n_envs: int) -> list[dict[str, Any]]:
-    """Gymnasium's batched infos (arrays and ``_key`` masks) as SB3's list of per-env dicts."""
-    out: list[dict[str, Any]] = [{} for _ in range(n_envs)]
-    for key, values in infos.items():
-        if key.startswith("_"):
-            continue
-        mask = infos[f"_{key}"]
-        for i in np.flatnonzero(mask):
-            out[i][key] = values[i].item() if isinstance(values, np.ndarray) and values.dtype != object else values[i]
+def _info_list(infos: dict[str, Any], rows: Sequence[int]) -> dict[int, dict[str, Any]]:
+    """The per-env dicts of ``rows`` from Gymnasium's batched infos (arrays and ``_key`` masks), as SB3 keeps them."""
+    keys = [key for key in infos if not key.startswith("_") and not key.startswith("final_")]
+    out: dict[int, dict[str, Any]] = {}
+    for row in rows:
+        out[row] = {key: infos[key][row].item() for key in keys if infos[f"_{key}"][row]}
     return out
 
 

@@ -101,7 +101,7 @@ class GaeSB3VecEnv(VecEnv):
     # ------------------------------------------------------------------------------------- SB3 contract
 
     def reset(self) -> VecEnvObs:
-        """Reset every world (with the seeds given to :meth:`seed`, used once); the infos go to ``reset_infos``."""
+        """Reset every world (with the seeds given to ``seed``, used once); the infos go to ``reset_infos``."""
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         obs, infos = self.venv.reset(seed=seeds)
         rows = list(range(self.num_envs))

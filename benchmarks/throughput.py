@@ -14,8 +14,9 @@ physics alone (``mj_step`` loop on one core; ``mujoco.rollout`` with 1 and 2 thr
 rates on the batched path (same network, batch and seed) beside GAETRPO on ``DummyVecEnv`` (the path before
 issue 14), with the goal ratios:
 
+    git archive c5f2861 | tar -x -C /tmp/before && ln -s envs /tmp/before/gae_envs   # the code before issue 14
     python benchmarks/throughput.py --batched-report --envs GaeHumanoid-v0 --n-envs 8 32 64 --iterations 5 \
-        --json benchmarks/results/throughput_batched.json
+        --before-tree /tmp/before --json benchmarks/results/throughput_batched.json
 """
 
 from __future__ import annotations
@@ -173,14 +174,16 @@ def physics_rates(env_id: str, n_worlds: int, steps: int) -> dict[str, float]:
     start_state = np.zeros(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, env.data, start_state, spec)
     rates: dict[str, float] = {}
+    # the same work for every measurement: n_worlds worlds from the reset state, n_calls env steps each
+    n_calls = max(1, steps // n_worlds)
     data = mujoco.MjData(model)
-    mujoco.mj_setState(model, data, start_state, spec)
-    n_single = max(1, steps // 4)
     start = time.perf_counter()
-    for _ in range(n_single):
-        for _ in range(frame_skip):
-            mujoco.mj_step(model, data)
-    rates["mj_step loop, 1 core"] = n_single / (time.perf_counter() - start)
+    for _ in range(n_worlds):
+        mujoco.mj_setState(model, data, start_state, spec)
+        for _ in range(n_calls):
+            for _ in range(frame_skip):
+                mujoco.mj_step(model, data)
+    rates["mj_step loop, 1 core"] = n_calls * n_worlds / (time.perf_counter() - start)
     for nthread in (1, 2):
         states = np.tile(start_state, (n_worlds, 1))
         control = np.zeros((n_worlds, frame_skip, model.nu))
@@ -188,7 +191,6 @@ def physics_rates(env_id: str, n_worlds: int, steps: int) -> dict[str, float]:
         sensordata = np.zeros((n_worlds, frame_skip, model.nsensordata))
         datas = [mujoco.MjData(model) for _ in range(nthread)]
         with mujoco.rollout.Rollout(nthread=nthread if nthread > 1 else 0) as pool:
-            n_calls = max(1, steps // n_worlds)
             start = time.perf_counter()
             for _ in range(n_calls):
                 pool.rollout(
@@ -198,6 +200,23 @@ def physics_rates(env_id: str, n_worlds: int, steps: int) -> dict[str, float]:
             rates[f"rollout {n_worlds} worlds, {nthread} thread(s)"] = n_calls * n_worlds / (time.perf_counter() - start)
     env.close()
     return rates
+
+
+def before_tree_rate(tree: str, env_id: str, n_envs: int, args: argparse.Namespace) -> float:
+    """GAETRPO's rate with the code of another checkout (``git archive <commit>``), run now, in a subprocess."""
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as scratch:
+        out = os.path.join(scratch, "before.json")
+        command = [sys.executable, os.path.join(tree, "benchmarks", "throughput.py"), "--envs", env_id]
+        command += ["--n-envs", str(n_envs), "--algos", "GAETRPO", "--iterations", str(args.iterations)]
+        command += ["--n-steps", str(args.n_steps), "--seed", str(args.seed), "--threads", str(args.threads), "--json", out]
+        # the tree's own packages first (its envs/ folder is imported as gae_envs through a gae_envs link)
+        environment = {**os.environ, "PYTHONPATH": os.path.abspath(tree)}
+        subprocess.run(command, cwd=tree, env=environment, check=True, capture_output=True)
+        with open(out) as handle:
+            return float(json.load(handle)["results"][0]["steps_per_s"])
 
 
 def batched_report(args: argparse.Namespace) -> dict[str, Any]:
@@ -225,6 +244,7 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
         for n_envs in args.n_envs:
             training += [run(algo, env_id, n_envs, args, vec_env="batched") for algo in ("GAETRPO", "TRPO")]
         baseline = training[0]["steps_per_s"]
+        before = before_tree_rate(args.before_tree, env_id, baseline_n, args) if args.before_tree else None
         print(f"{env_id}: training, batch {args.n_steps}, {args.iterations} iterations, {args.threads} torch thread(s){label}")
         print(
             f"  {'algo':<8} {'vec env':<8} {'n_envs':>6} {'steps/s':>8} {'/ 1-core physics':>17} {'/ GAETRPO dummy':>16} "
@@ -247,11 +267,20 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
             print(f"  GAETRPO / TRPO, batched, {n_envs} envs: {gae['steps_per_s'] / trpo['steps_per_s']:.2f}x")
         print(
             f"  goals: best GAETRPO batched ({best['n_envs']} envs) / 1-core physics = "
-            f"{best['fraction_of_one_core_physics']:.2f} "
-            f"(target >= 0.5); / GAETRPO on DummyVecEnv at {baseline_n} envs = {best['ratio_to_gaetrpo_dummy']:.2f}x "
-            "(target >= 3x)"
+            f"{best['fraction_of_one_core_physics']:.2f} (target >= 0.5); "
+            f"/ GAETRPO on DummyVecEnv at {baseline_n} envs = {best['ratio_to_gaetrpo_dummy']:.2f}x"
         )
-        report[env_id] = {"physics": physics, "env_rates": env_rates, "training": training}
+        if before is not None:
+            print(
+                f"  GAETRPO before issue 14 ({args.before_tree}, DummyVecEnv, {baseline_n} envs): {before:.0f} steps/s; "
+                f"best batched / before = {best['steps_per_s'] / before:.2f}x (target >= 3x)"
+            )
+        report[env_id] = {
+            "physics": physics,
+            "env_rates": env_rates,
+            "training": training,
+            "gaetrpo_before_steps_per_s": before,
+        }
     return report
 
 
@@ -267,6 +296,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--vec-env", choices=["dummy", "subproc", "batched"], default="dummy")
     parser.add_argument("--nthread", type=int, default=None, help="MuJoCo threads of --vec-env batched (default: cores)")
     parser.add_argument("--batched-report", action="store_true", help="issue 14's side-by-side table (see above)")
+    parser.add_argument(
+        "--before-tree",
+        default=None,
+        help="--batched-report: also time GAETRPO with the code of this folder (git archive of the commit before "
+        "issue 14, plus a gae_envs -> envs link), in a subprocess of the same run",
+    )
     parser.add_argument("--label", default="", help="where the numbers come from (e.g. 'shared machine'), printed and saved")
     parser.add_argument("--slow-collector", action="store_true", help="GAETRPO with SB3's own collect_rollouts")
     parser.add_argument(

@@ -296,9 +296,11 @@ class GaeVectorEnv(VectorEnv):
 
         if to_reset is not None and to_reset.any():
             self._next_step_resets(to_reset, infos)
+            _drop_empty(infos)
         np.logical_or(self._terminations, self._truncations, out=self._autoreset)
         if self.autoreset_mode is AutoresetMode.SAME_STEP and self._autoreset.any():
             infos = self._same_step_resets(infos)
+            _drop_empty(infos)
         return self._obs.copy(), self._rewards.copy(), self._terminations.copy(), self._truncations.copy(), infos
 
     def _step_infos(self, terms: StepTerms) -> dict[str, Any]:
@@ -362,6 +364,12 @@ class GaeVectorEnv(VectorEnv):
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(num_envs={self.num_envs}, nthread={self.nthread})"
+
+
+def _drop_empty(infos: dict[str, Any]) -> None:
+    """Remove the keys no world reports (all-False mask), as ``SyncVectorEnv`` never creates them."""
+    for key in [k for k in infos if k.startswith("_") and not infos[k].any()]:
+        del infos[key], infos[key[1:]]
 
 
 class GaeHumanoidVectorEnv(GaeVectorEnv):

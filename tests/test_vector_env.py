@@ -37,6 +37,21 @@ def actions_for(step: int, rng: np.random.Generator, n_envs: int, n_actions: int
     return actions
 
 
+def gymnasium_time_limit() -> type[gym.wrappers.TimeLimit]:
+    """Gymnasium's own TimeLimit: importing rl-zoo3 (other tests do) replaces it with one that changes ``truncated``."""
+    cls: type = gym.wrappers.TimeLimit
+    while not cls.__module__.startswith("gymnasium"):
+        cls = cls.__mro__[1]
+    return cls
+
+
+def single_env(env_id: str, limit: int = LIMIT) -> gym.Env:
+    """``gym.make(env_id, max_episode_steps=limit)`` with Gymnasium's own TimeLimit outermost."""
+    env = gym.make(env_id, max_episode_steps=limit)
+    assert isinstance(env, gym.wrappers.TimeLimit)
+    return gymnasium_time_limit()(env.env, limit)
+
+
 def make_pair(
     env_id: str, mode: AutoresetMode, n_envs: int = N_ENVS, **kwargs: Any
 ) -> tuple[gym.vector.VectorEnv, SyncVectorEnv]:
@@ -48,10 +63,7 @@ def make_pair(
         max_episode_steps=LIMIT,
         **kwargs,
     )
-    single = gym.make_vec(
-        env_id, num_envs=n_envs, vectorization_mode="sync", vector_kwargs={"autoreset_mode": mode}, max_episode_steps=LIMIT
-    )
-    assert isinstance(single, SyncVectorEnv)
+    single = SyncVectorEnv([lambda: single_env(env_id) for _ in range(n_envs)], autoreset_mode=mode)
     return batched, single
 
 
@@ -252,7 +264,7 @@ def test_same_step_final_obs_and_disabled_mode() -> None:
 @pytest.mark.parametrize("env_id", gae_envs.ENV_IDS)
 def test_sb3_adapter_matches_dummy_vec_env(env_id: str) -> None:
     batched = GaeSB3VecEnv(env_id, n_envs=N_ENVS, seed=5, max_episode_steps=LIMIT)
-    dummy = DummyVecEnv([lambda: gym.make(env_id, max_episode_steps=LIMIT) for _ in range(N_ENVS)])
+    dummy = DummyVecEnv([lambda: single_env(env_id) for _ in range(N_ENVS)])
     dummy.seed(5)
     np.testing.assert_array_equal(batched.reset(), dummy.reset())
     assert batched.reset_infos == dummy.reset_infos
@@ -338,3 +350,17 @@ def test_zoo_hook_picks_the_batched_path(tmp_path: Any) -> None:
         assert ExperimentManager.default_vec_env_cls is None
     finally:
         ExperimentManager.default_vec_env_cls = previous
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+def test_every_world_resetting_at_once(mode: AutoresetMode) -> None:
+    # all worlds truncate together: the infos hold only what SyncVectorEnv reports (no key with an all-False mask)
+    batched, single = make_pair("GaeTARS-v0", mode, n_envs=3)
+    batched.reset(seed=1)
+    single.reset(seed=1)
+    for _ in range(LIMIT + 2):
+        out_b, out_s = batched.step(np.zeros((3, 4))), single.step(np.zeros((3, 4)))
+        np.testing.assert_array_equal(out_b[0], out_s[0])
+        assert_same_infos(out_b[4], out_s[4])
+    batched.close()
+    single.close()

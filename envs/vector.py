@@ -228,7 +228,7 @@ class GaeVectorEnv(VectorEnv):
             raise ValueError(
                 f"actions must have shape (num_envs, action_dim) = {(self.num_envs, self._nu)}, got {actions.shape}"
             )
-        if not np.issubdtype(actions.dtype, np.number) or np.issubdtype(actions.dtype, np.complexfloating):
+        if actions.dtype.kind not in "biuf":  # bool, integers, floats
             raise ValueError(f"actions must be real numbers, got dtype {actions.dtype}")
         np.copyto(self._action, actions, casting="unsafe")
         return self._action
@@ -310,9 +310,10 @@ class GaeVectorEnv(VectorEnv):
         values["x_position"] = self._obs[:, 0].copy()
         values["root_height"] = self._obs[:, 2].copy()
         values["unstable"] = terms.unstable.copy()
+        masks = np.ones((len(INFO_KEYS), self.num_envs), dtype=bool)  # one allocation, one row per key
         infos: dict[str, Any] = {}
-        for key in INFO_KEYS:
-            infos[key], infos[f"_{key}"] = values[key], self._all.copy()
+        for key, mask in zip(INFO_KEYS, masks, strict=True):
+            infos[key], infos[f"_{key}"] = values[key], mask
         return infos
 
     def _next_step_resets(self, to_reset: NDArray[np.bool_], infos: dict[str, Any]) -> None:

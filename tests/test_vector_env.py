@@ -364,3 +364,23 @@ def test_every_world_resetting_at_once(mode: AutoresetMode) -> None:
         assert_same_infos(out_b[4], out_s[4])
     batched.close()
     single.close()
+
+
+def test_sb3_adapter_when_every_world_finishes_at_once() -> None:
+    batched = GaeSB3VecEnv("GaeTARS-v0", n_envs=3, seed=2, max_episode_steps=5)
+    dummy = DummyVecEnv([lambda: single_env("GaeTARS-v0", 5) for _ in range(3)])
+    dummy.seed(2)
+    np.testing.assert_array_equal(batched.reset(), dummy.reset())
+    for _ in range(10):
+        (obs_b, rew_b, done_b, infos_b), (obs_d, rew_d, done_d, infos_d) = (
+            batched.step(np.zeros((3, 4))),
+            dummy.step(np.zeros((3, 4))),
+        )
+        np.testing.assert_array_equal(obs_b, obs_d)
+        np.testing.assert_array_equal(rew_b, rew_d)
+        np.testing.assert_array_equal(done_b, done_d)
+        for info_b, info_d in zip(infos_b, infos_d, strict=True):
+            assert set(info_b) == set(info_d)
+            assert all(np.array_equal(info_b[key], value) for key, value in info_d.items())
+    assert done_b.all()  # the 10th step ended every (second) episode together
+    batched.close()

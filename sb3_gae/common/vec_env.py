@@ -119,10 +119,12 @@ class GaeSB3VecEnv(VecEnv):
         dones = terminated | truncated
         done_rows = np.flatnonzero(dones)
         # SB3's list of dicts holds each world's step info: for a finished world its last step's (final_info)
-        keys = [key for key in self._step_keys if key in infos]
+        keys = self._step_keys
         if len(done_rows):
-            final_info = infos["final_info"]
-            columns = [np.where(dones, final_info[key], infos[key]).tolist() for key in keys]
+            final_info = infos["final_info"]  # (when every world finished, infos has only the reset keys)
+            columns = [
+                (np.where(dones, final_info[key], infos[key]) if key in infos else final_info[key]).tolist() for key in keys
+            ]
         else:
             columns = [infos[key].tolist() for key in keys]
         time_limit = (truncated & ~terminated).tolist()

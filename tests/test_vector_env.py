@@ -12,6 +12,7 @@ import os
 from typing import Any
 
 import gymnasium as gym
+import mujoco
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
@@ -384,3 +385,29 @@ def test_sb3_adapter_when_every_world_finishes_at_once() -> None:
             assert all(np.array_equal(info_b[key], value) for key, value in info_d.items())
     assert done_b.all()  # the 10th step ended every (second) episode together
     batched.close()
+
+
+def test_render_one_frame_per_world() -> None:
+    env = GaeSB3VecEnv("GaeTARS-v0", n_envs=2, seed=0, env_kwargs={"render_mode": "rgb_array", "width": 48, "height": 32})
+    env.reset()
+    actions = np.stack([np.full(4, 0.5), np.full(4, -0.5)]).astype(np.float32)
+    env.step(actions)
+    frames = env.get_images()
+    assert len(frames) == 2 and all(f is not None and f.shape == (32, 48, 3) for f in frames)
+    # each world is rendered from its own state: the single env's frame after the same step (with its kinematics
+    # brought up to date by mj_forward: after mj_step, MjData's positions are those before the last integration)
+    assert not np.array_equal(frames[0], frames[1])
+    single = gym.make("GaeTARS-v0", render_mode="rgb_array", width=48, height=32)
+    single.reset(seed=1)
+    single.step(actions[1])
+    mujoco.mj_forward(single.unwrapped.model, single.unwrapped.data)
+    # up to 3/255 apart: a MuJoCo renderer's frame of one state depends slightly on the frames it drew before
+    # (two single envs disagree as much); the other world's frame is much further away
+    reference = single.render().astype(int)
+    assert np.abs(frames[1] - reference).max() <= 3 < np.abs(frames[0] - reference).max()
+    single.close()
+    assert env.env_method("render", indices=[1])[0].shape == (32, 48, 3)
+    assert env.render(mode="rgb_array").shape[2] == 3  # SB3's tiled image
+    env.close()
+    with pytest.raises(ValueError, match="render_mode"):
+        gae_envs.vector.GaeTARSVectorEnv(num_envs=1, render_mode="human")

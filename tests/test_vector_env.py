@@ -411,3 +411,21 @@ def test_render_one_frame_per_world() -> None:
     env.close()
     with pytest.raises(ValueError, match="render_mode"):
         gae_envs.vector.GaeTARSVectorEnv(num_envs=1, render_mode="human")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("vec_env", ["dummy", "subproc"])
+def test_sb3_gae_train_runs_the_robots_batched(tmp_path: Any, vec_env: str) -> None:
+    import subprocess
+    import sys
+
+    command = [sys.executable, "-m", "sb3_gae", "train", "--env", "GaeTARS-v0", "-n", "512", "-f", "logs"]
+    command += ["--n-envs", "2", "--vec-env", vec_env, "-params", "n_steps:128", "--eval-freq", "-1"]
+    env = {**os.environ, "MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (run,) = (tmp_path / "logs" / "gae_trpo").iterdir()
+    monitors = sorted(p.name for p in run.glob("*.monitor.csv"))
+    # batched: one VecMonitor file for both worlds; --vec-env subproc keeps one Monitor file per env
+    assert monitors == (["0.monitor.csv"] if vec_env == "dummy" else ["0.monitor.csv", "1.monitor.csv"])
+    assert '"env_id": "GaeTARS-v0"' in (run / "0.monitor.csv").read_text().splitlines()[0]

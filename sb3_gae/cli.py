@@ -82,10 +82,6 @@ def train(argv: Sequence[str]) -> int:
         print(f"sb3-gae train: {e}", file=sys.stderr)
         return 2
     known, _ = _train_preparser().parse_known_args(argv)
-    from sb3_gae.common.vec_env import install_zoo_vec_env
-
-    # --vec-env dummy (the default): the GAE robots with n_envs > 1 run batched (mujoco.rollout), the rest on DummyVecEnv
-    install_zoo_vec_env(enabled=known.vec_env == "dummy")
     if known.algo is None:
         argv = ["--algo", ALGO_NAME, *argv]
         known.algo = ALGO_NAME
@@ -106,7 +102,11 @@ def train(argv: Sequence[str]) -> int:
             return 2
     from rl_zoo3.train import train as zoo_train
 
-    _run_with_argv(zoo_train, "sb3-gae train", argv)
+    from sb3_gae.common.vec_env import batched_zoo_envs
+
+    # --vec-env dummy (the default): the GAE robots with n_envs > 1 run batched (mujoco.rollout), the rest on DummyVecEnv
+    with batched_zoo_envs(enabled=known.vec_env == "dummy"):
+        _run_with_argv(zoo_train, "sb3-gae train", argv)
     return 0
 
 

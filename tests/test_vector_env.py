@@ -8,6 +8,7 @@ adapter. Trajectories are driven into many resets with extreme random actions (f
 
 from __future__ import annotations
 
+import argparse
 import os
 from typing import Any
 
@@ -21,7 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 import gae_envs
 from gae_envs.vector import INFO_KEYS, GaeVectorEnv, available_cores
-from sb3_gae.common.vec_env import GaeSB3VecEnv, install_zoo_vec_env, zoo_vec_env
+from sb3_gae.common.vec_env import GaeSB3VecEnv, batched_zoo_envs, zoo_vec_env
 
 N_ENVS = 4
 LIMIT = 25  # short time limit: truncations happen within the test
@@ -335,22 +336,21 @@ def test_zoo_hook_picks_the_batched_path(tmp_path: Any) -> None:
 
     robot = make_vec_env("GaeHumanoid-v0", n_envs=3, seed=0, monitor_dir=str(tmp_path), vec_env_cls=zoo_vec_env)  # type: ignore[arg-type]
     assert isinstance(robot, VecMonitor) and isinstance(robot.venv, GaeSB3VecEnv) and robot.num_envs == 3
-    assert robot.venv.venv.max_episode_steps == gae_envs.MAX_EPISODE_STEPS
+    assert robot.venv.vector_env.max_episode_steps == gae_envs.MAX_EPISODE_STEPS
     robot.reset()
     robot.close()
     assert (tmp_path / "0.monitor.csv").exists()
     one = make_vec_env("GaeHumanoid-v0", n_envs=1, vec_env_cls=zoo_vec_env)  # type: ignore[arg-type]
     other = make_vec_env("CartPole-v1", n_envs=2, vec_env_cls=zoo_vec_env)  # type: ignore[arg-type]
     assert isinstance(one, DummyVecEnv) and isinstance(other, DummyVecEnv) and other.num_envs == 2
-    previous = ExperimentManager.default_vec_env_cls
-    try:
-        ExperimentManager.default_vec_env_cls = None
-        install_zoo_vec_env()
+    before = ExperimentManager.default_vec_env_cls
+    with batched_zoo_envs():
         assert ExperimentManager.default_vec_env_cls is zoo_vec_env
-        install_zoo_vec_env(enabled=False)
-        assert ExperimentManager.default_vec_env_cls is None
-    finally:
-        ExperimentManager.default_vec_env_cls = previous
+        manager = ExperimentManager(argparse.Namespace(), "gae_trpo", "GaeTARS-v0", str(tmp_path))
+        assert manager.vec_env_class is zoo_vec_env  # what create_envs passes to make_vec_env
+    assert ExperimentManager.default_vec_env_cls is before  # restored
+    with batched_zoo_envs(enabled=False):
+        assert ExperimentManager.default_vec_env_cls is before
 
 
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])

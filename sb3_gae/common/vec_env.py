@@ -17,14 +17,15 @@ algorithm::
     env = VecMonitor(GaeSB3VecEnv("GaeHumanoid-v0", n_envs=32, seed=0))
     GAETRPO("MlpPolicy", env, n_steps=64).learn(100_000)
 
-:func:`zoo_vec_env` is the rl-zoo3 hook (``ExperimentManager.default_vec_env_cls``, installed by
-:func:`install_zoo_vec_env`): ``sb3-gae train`` runs the two robots on this adapter when ``n_envs > 1``
+:func:`zoo_vec_env` is the rl-zoo3 hook (``ExperimentManager.default_vec_env_cls``, set within
+:func:`batched_zoo_envs`): ``sb3-gae train`` runs the two robots on this adapter when ``n_envs > 1``
 (and ``--vec-env`` is left at ``dummy``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import contextlib
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -37,7 +38,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from gae_envs import ENV_IDS
 from gae_envs.vector import GaeVectorEnv
 
-__all__ = ["GaeSB3VecEnv", "install_zoo_vec_env", "zoo_vec_env"]
+__all__ = ["GaeSB3VecEnv", "batched_zoo_envs", "zoo_vec_env"]
 
 #: single-environment attributes that are per-world state, not shared configuration (get_attr refuses them)
 _PER_WORLD_ATTRIBUTES = ("data", "np_random", "np_random_seed", "state_vector", "root_height")
@@ -89,7 +90,8 @@ class GaeSB3VecEnv(VecEnv):
             **kwargs,
         )
         assert isinstance(venv, GaeVectorEnv)
-        self.venv = venv
+        #: the batched environment (SAME_STEP autoreset)
+        self.vector_env = venv
         super().__init__(n_envs, venv.single_observation_space, venv.single_action_space)
         self.metadata = venv.template.metadata
         self.spec = venv.spec  # the env id for VecMonitor's file header
@@ -103,7 +105,7 @@ class GaeSB3VecEnv(VecEnv):
     def reset(self) -> VecEnvObs:
         """Reset every world (with the seeds given to ``seed``, used once); the infos go to ``reset_infos``."""
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
-        obs, infos = self.venv.reset(seed=seeds)
+        obs, infos = self.vector_env.reset(seed=seeds)
         rows = list(range(self.num_envs))
         reset_infos = _info_list(infos, rows)
         self.reset_infos = [reset_infos[row] for row in rows]
@@ -115,7 +117,7 @@ class GaeSB3VecEnv(VecEnv):
         self._actions = actions
 
     def step_wait(self) -> VecEnvStepReturn:
-        obs, rewards, terminated, truncated, infos = self.venv.step(self._actions)
+        obs, rewards, terminated, truncated, infos = self.vector_env.step(self._actions)
         dones = terminated | truncated
         done_rows = np.flatnonzero(dones)
         # SB3's list of dicts holds each world's step info: for a finished world its last step's (final_info)
@@ -142,13 +144,13 @@ class GaeSB3VecEnv(VecEnv):
         return obs, rewards.astype(np.float32), dones, info_list
 
     def close(self) -> None:
-        self.venv.close()
+        self.vector_env.close()
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         """One frame per world (``env_kwargs={"render_mode": "rgb_array"}``), for ``render`` and ``VecVideoRecorder``."""
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs
-        frames = self.venv.render()
+        frames = self.vector_env.render()
         assert frames is not None
         return list(frames)
 
@@ -161,7 +163,7 @@ class GaeSB3VecEnv(VecEnv):
                 f"{attr_name!r} is per-world state, which {type(self).__name__} keeps in batched arrays "
                 "(gae_envs.vector.GaeVectorEnv), not in one single environment per world"
             )
-        value = self.venv.render_mode if attr_name == "render_mode" else getattr(self.venv.template, attr_name)
+        value = self.vector_env.render_mode if attr_name == "render_mode" else getattr(self.vector_env.template, attr_name)
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
@@ -180,7 +182,7 @@ class GaeSB3VecEnv(VecEnv):
                 f"{type(self).__name__} has no single environment per world to call {method_name!r} on; "
                 "only env_method('render') is supported"
             )
-        frames = self.venv.render() or (None,) * self.num_envs
+        frames = self.vector_env.render() or (None,) * self.num_envs
         return [frames[i] for i in self._get_indices(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
@@ -231,19 +233,28 @@ def zoo_vec_env(env_fns: list[Callable[[], gym.Env]], **vec_env_kwargs: Any) -> 
     return VecMonitor(venv, filename=filename, info_keywords=info_keywords)
 
 
-def install_zoo_vec_env(enabled: bool = True) -> None:
+@contextlib.contextmanager
+def batched_zoo_envs(enabled: bool = True) -> Iterator[None]:
     """
-    Make :func:`zoo_vec_env` rl-zoo3's ``ExperimentManager.default_vec_env_cls`` (its hook for special VecEnvs,
-    which rl-zoo3 then uses instead of its ``--vec-env`` choice), or remove it again with ``enabled=False``.
-    A hook installed by someone else is left alone. ``sb3-gae train`` installs it unless ``--vec-env subproc``
-    is given.
+    Within this block, rl-zoo3 builds its training and evaluation envs with :func:`zoo_vec_env` (its hook for
+    special VecEnvs, ``ExperimentManager.default_vec_env_cls``, which it then uses instead of its ``--vec-env``
+    choice); the previous value is restored on exit. ``sb3-gae train`` runs rl-zoo3 inside it unless
+    ``--vec-env subproc`` is given.
 
-    :param enabled: install (True) or remove (False) the hook
+    :param enabled: False: leave rl-zoo3 alone (the block runs unchanged)
     """
     from rl_zoo3.exp_manager import ExperimentManager
 
-    if enabled and ExperimentManager.default_vec_env_cls is None:
+    missing = object()
+    previous = ExperimentManager.__dict__.get("default_vec_env_cls", missing)  # raw (a staticmethod stays one)
+    if enabled:
         # a staticmethod: rl-zoo3 reads it through the instance (self.default_vec_env_cls)
         ExperimentManager.default_vec_env_cls = staticmethod(zoo_vec_env)  # type: ignore[assignment]
-    elif not enabled and ExperimentManager.default_vec_env_cls is zoo_vec_env:  # type: ignore[comparison-overlap]
-        ExperimentManager.default_vec_env_cls = None
+    try:
+        yield
+    finally:
+        if enabled:
+            if previous is missing:
+                del ExperimentManager.default_vec_env_cls
+            else:
+                ExperimentManager.default_vec_env_cls = previous  # type: ignore[assignment]

@@ -14,8 +14,8 @@ __all__ = ["GaeHumanoidEnv"]
 class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     r"""
     ## Description
-    The 3D bipedal walking task of "High-Dimensional Continuous Control Using Generalized Advantage
-    Estimation" (Schulman, Moritz, Levine, Jordan and Abbeel, 2016, §6.2). The robot is a humanoid of
+    The 3D humanoid walking task of the GAE paper ("Generalized Advantage Estimation for Policy
+    Gradients", the text in ``shared/paper/gae-paper.txt``, §6.2, Figure 1). The robot is a humanoid of
     our own design (``gae_envs/assets/gae_humanoid.xml``): a torso with a head, two legs of a thigh
     and a shin with a rigid foot (there are no ankles), and two single-piece arms. It stands 1.59 m tall
     and weighs 14.3 kg. Its root (the torso) floats freely; 10 hinges are actuated: per leg hip roll,
@@ -70,38 +70,73 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     | 23-32 | angular velocities of the hinges 7-16, in the same order  | rad/s |
 
     ## Rewards
-    ``reward = reward_forward + reward_ctrl + reward_impact + reward_alive``, each term in ``info``:
+    ``reward = reward_forward + reward_ctrl + reward_impact + reward_alive``, each term in ``info``, computed
+    by :func:`gae_envs.terms.compute_step` from the MJCF's sensors after each of the ``frame_skip``
+    MuJoCo substeps:
 
-    - ``reward_forward = forward_reward_weight * x_velocity``, with ``x_velocity`` the velocity of the
-      robot's centre of mass along x over the step, (x_com(t + dt) − x_com(t)) / dt (positive forward).
+    - ``reward_forward = forward_reward_weight * x_velocity``, ``x_velocity`` the x velocity of the robot's
+      centre of mass (``subtreelinvel`` of the torso) averaged over the substeps (m/s, positive forward).
     - ``reward_ctrl = -ctrl_cost_weight * ‖τ‖²``, τ the 10 joint torques actually applied (N m).
-    - ``reward_impact = -impact_cost_weight * ‖f‖²``, f the net contact force on each foot (normal and
-      friction, N), ‖f‖² summed over both feet and averaged over the MuJoCo substeps of the step.
-      Quiet standing costs ≈ 0.1, a single-support phase ≈ 0.2, a hard landing much more.
+    - ``reward_impact = -impact_cost_weight * e²``, ``e = max(0, ‖f_left + f_right‖ − m g)``: the net contact
+      force of the floor on the feet (normal and friction, N) in excess of the robot's weight m g = 140.3 N,
+      e² averaged over the substeps.
     - ``reward_alive = alive_reward`` if the new state is not terminal, else 0.
 
-    Defaults are the paper's humanoid coefficients, 1·v − 1e-5‖τ‖² − 1e-5‖f‖² + 0.2.
+    The paper names the four terms ("linear reward for forward progress, quadratic costs on torques,
+    quadratic costs on foot impacts (to discourage hopping gaits), a constant reward for being in a
+    non-terminal state") but gives neither their exact form nor their coefficients: both are ours.
+
+    *The impact term (our design).* The feet must carry the robot's weight whenever it stands, walks or
+    runs, so a cost on the contact force itself charges the static load of standing (the first version of
+    this env did: quiet standing cost half the alive bonus, single support all of it). By Newton's second
+    law the net force of the floor on the feet, while only the feet touch it, is ``m g + m a_com``: its
+    excess over the weight is the force that accelerates the centre of mass upwards, which is what an
+    impact is. e is zero in any supported pose however the weight is shared between the feet (standing,
+    single support, weight shifts, a smooth walk) and large when the floor has to stop a falling or
+    hopping body: landing from 30 cm costs more than the alive bonus in a step. The excess over the total
+    weight rather than each foot's share, so that shifting the weight from one foot to the other is free,
+    and the net force rather than each contact point's, so that the value does not depend on how many
+    contact points MuJoCo uses for one foot.
+
+    *The alive bonus (our choice).* 1.0 per step, five times the first version's 0.2: the reward audit
+    (``benchmarks/results/reward_audit``) shows that under 0.2 falling forward paid about as much as
+    standing; under 1.0 staying up for an episode is worth about 100 discounted (γ = 0.99) against
+    at most about 40 for any dive or for random actions, and moving forward while staying up is worth
+    more still. Torque weight 1e-5 and impact weight 1e-5 are kept from the first version.
+
     ``info`` also holds ``cost`` (= −reward, the paper's cost), ``x_velocity``, ``x_position`` (root x),
     ``root_height`` and ``unstable``.
 
     ## Starting State
     The reference configuration is the standing pose of the MJCF: soles on the floor, root at
-    (0, 0, 1.15) m, upright, every hinge at 0 (legs straight, arms hanging), at rest. Uniform noise in
-    [−reset_noise_scale, reset_noise_scale] is added to the root position, each hinge angle and each
-    velocity; the root orientation is rotated by a rotation vector drawn from the same cube. The first
-    step's impact term includes the feet settling onto the floor. With zero action the robot stays up
-    for about 1.7 s (170 steps) before toppling; a joint-space PD controller holding the reference pose
-    keeps it standing (and earns ≈ +0.1 per step).
+    (0, 0, 1.15) m, upright, every hinge at 0 (legs straight, arms hanging), at rest ("a uniform
+    distribution centered on a reference configuration", as in the paper; the width is ours). Uniform noise
+    in [−reset_noise_scale, reset_noise_scale] is added to the root's x-y position, each hinge angle and each
+    velocity; the root orientation is rotated by a rotation vector drawn from the same cube. The root height
+    is then set so that the lower foot just touches the floor (:func:`gae_envs.terms.sample_reset_state`):
+    no start has a foot inside the floor (which cost up to 2.5 of impact on the first step in the first
+    version) or above it. With zero action the robot stays up for about 1.6 s (160 steps) before
+    toppling; a joint-space PD controller holding the reference pose keeps it standing.
 
     ## Episode End
     ### Termination
-    - the root (torso) height ``qpos[2]`` falls below ``fall_threshold`` (0.8 m, 70 % of the standing
-      1.15 m, as in the original work: a deep squat stays above it, kneeling or toppling goes below), or
-    - the simulation becomes unstable (NaN/inf state or a MuJoCo bad-qpos/qvel/qacc warning): the step
-      returns the last finite observation, zero forward and impact terms, ``info["unstable"] = True``.
+    - the root (torso) height ``qpos[2]`` falls below ``fall_threshold``. The paper terminates episodes "when
+      the height of the root link crossed a falling threshold" without giving it; 0.8 m is our choice: 70 %
+      of the standing 1.15 m, so that a deep squat stays above it and kneeling or toppling goes below; or
+    - the step is unstable (``info["unstable"] = True``): a NaN or infinite action entry (MuJoCo would zero
+      it silently and the step would earn the best control cost), a non-finite state, or a MuJoCo
+      bad-qpos/qvel/qacc warning after which MuJoCo resets its data. The step returns the last finite
+      observation, zero forward, impact and alive terms, and the largest control cost an action in [-1, 1]
+      can have.
     ### Truncation
     After 1000 steps (10 s of simulated time) through ``gym.make``'s ``max_episode_steps``
     (``gym.make("GaeHumanoid-v0", max_episode_steps=N)`` changes it).
+
+    ## Physics
+    ``integrator="implicitfast"``, timestep 0.005 s, and the constraint solver's warm start disabled
+    (``<flag warmstart="disable"/>``): ``mujoco.rollout``, which steps the batched env, cannot carry the
+    warm start from one step to the next, and both paths must integrate alike. It costs no measurable
+    physics time here (``benchmarks/env_step.py``).
 
     ## Arguments
     ``gym.make("GaeHumanoid-v0", ctrl_cost_weight=1e-4, ...)``:
@@ -112,16 +147,25 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     | `frame_skip`            | int   | 2                  | MuJoCo steps (0.005 s) per step: control step 0.01 s    |
     | `forward_reward_weight` | float | 1.0                | weight of the centre-of-mass x velocity                 |
     | `ctrl_cost_weight`      | float | 1e-5               | weight of ‖τ‖² (N² m²)                                  |
-    | `impact_cost_weight`    | float | 1e-5               | weight of ‖f‖² (N²)                                     |
-    | `alive_reward`          | float | 0.2                | reward per non-terminal step                            |
+    | `impact_cost_weight`    | float | 1e-5               | weight of e² (N²), e the foot force above the weight    |
+    | `alive_reward`          | float | 1.0                | reward per non-terminal step                            |
     | `fall_threshold`        | float | 0.8                | root height (m) below which the robot has fallen        |
     | `terminate_when_fallen` | bool  | True               | whether falling ends the episode                        |
     | `reset_noise_scale`     | float | 0.02               | half-width of the uniform reset noise                   |
     | `camera_name`           | str   | "track"            | camera for rgb/depth rendering (tracks the robot)       |
     | `**kwargs`              |       |                    | ``render_mode``, ``width``, ``height``, ``camera_id``   |
 
+    Every number must be finite and ≥ 0, and ``frame_skip`` an integer ≥ 1 (``ValueError`` naming the
+    argument otherwise: :func:`gae_envs.terms.validate_env_kwargs`).
+
     ## Version History
-    * v0: initial version (sb3-gae 0.1).
+    * v0 (sb3-gae 0.1, unreleased; changed in place): the impact term is the feet's net force in excess of
+      the weight (was the squared contact force of each foot, which charged standing); alive bonus 1.0
+      (was 0.2); the reset rests the lower foot on the floor (the height noise started feet inside it);
+      a non-finite action is unstable and ends the episode; the terms come from MJCF sensors, the
+      forward velocity is the mean centre-of-mass velocity over the substeps (was the displacement over
+      the step); warm start disabled.
+    * v0 (first version): initial version (sb3-gae 0.1).
     """
 
     root_body = "torso"
@@ -133,7 +177,7 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
         forward_reward_weight: float = 1.0,
         ctrl_cost_weight: float = 1e-5,
         impact_cost_weight: float = 1e-5,
-        alive_reward: float = 0.2,
+        alive_reward: float = 1.0,
         fall_threshold: float = 0.8,
         terminate_when_fallen: bool = True,
         reset_noise_scale: float = 0.02,

@@ -14,16 +14,19 @@ __all__ = ["GaeTARSEnv"]
 class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     r"""
     ## Description
-    The non-humanoid walking task of "High-Dimensional Continuous Control Using Generalized Advantage
-    Estimation" (Schulman, Moritz, Levine, Jordan and Abbeel, 2016, §6.2, Figure 2): a robot inspired
-    by TARS from the film *Interstellar* (2014), of our own design (``gae_envs/assets/gae_tars.xml``).
+    The non-humanoid walking task of the GAE paper ("Generalized Advantage Estimation for Policy
+    Gradients", the text in ``shared/paper/gae-paper.txt``, §6.2, Figure 2): "a model inspired by the
+    'TARS' robot from the recent film *Interstellar* (2014)", here of our own design
+    (``gae_envs/assets/gae_tars.xml``; the paper describes its model no further than 21 state dimensions
+    and 4 actions).
     Four upright rectangular blocks (1.0 m tall, 0.16 m deep, 0.09 m wide, 2 kg each) stand side by
     side and hang through their centres on one shared horizontal axle (along y, 0.5 kg). The axle is the
     free-floating root; each block turns about it on its own hinge (±90°), driven by its own motor.
     Blocks touch the floor, not each other. With no action the robot stands on its four block ends.
     The goal is to move forward (along +x) as fast as possible, with little torque and gentle impacts
     of the block ends, without collapsing: the design gives no hint of a gait (the paper's policy
-    learned to hop, pushing with the inner blocks and steadying itself with the outer ones).
+    learned "a fast hopping gait that uses the inner blocks for propulsion and the outer blocks for
+    stability").
 
     ## Action Space
     ``Box(-1, 1, (4,), float32)``: the motor commands, multiplied by the gear (30 N m) to give the hinge
@@ -57,39 +60,53 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     | 17-20 | angular velocities of the hinges 7-10, in the same order   | rad/s |
 
     ## Rewards
-    ``reward = reward_forward + reward_ctrl + reward_impact + reward_alive``, each term in ``info``:
+    ``reward = reward_forward + reward_ctrl + reward_impact + reward_alive``, each term in ``info``, computed
+    by :func:`gae_envs.terms.compute_step` from the MJCF's sensors after each of the ``frame_skip``
+    MuJoCo substeps:
 
-    - ``reward_forward = forward_reward_weight * x_velocity``, with ``x_velocity`` the velocity of the
-      robot's centre of mass along x over the step, (x_com(t + dt) − x_com(t)) / dt (positive forward).
+    - ``reward_forward = forward_reward_weight * x_velocity``, ``x_velocity`` the x velocity of the robot's
+      centre of mass (``subtreelinvel`` of the axle) averaged over the substeps (m/s, positive forward).
     - ``reward_ctrl = -ctrl_cost_weight * ‖τ‖²``, τ the 4 hinge torques actually applied (N m).
-    - ``reward_impact = -impact_cost_weight * ‖f‖²``, f the net contact force on each block (normal and
-      friction, N), ‖f‖² summed over the four blocks and averaged over the MuJoCo substeps of the step.
+    - ``reward_impact = -impact_cost_weight * e²``, ``e = max(0, ‖Σ_blocks f‖ − m g)``: the net contact force
+      of the floor on the four blocks (normal and friction, N) in excess of the robot's weight
+      m g = 83.4 N, e² averaged over the substeps.
     - ``reward_alive = alive_reward`` if the new state is not terminal, else 0.
 
-    Defaults: 1·v − 1e-6‖τ‖² − 1e-5‖f‖² + 0.05. The paper gives no TARS coefficients; we start from the
-    original work's four-legged robot, v − 1e-6‖τ‖² − 1e-3‖f‖² + 0.05, and keep all but the impact
-    weight. With forces in newtons, 1e-3 would make quiet standing cost ≈ 2.7 per step, 50 times the
-    alive bonus, so the best policy would be to collapse at once; 1e-5 (the humanoid's weight) makes
-    quiet standing cost ≈ 0.027 (about half the alive bonus, as for the humanoid), while a block
-    landing with the robot's whole weight twice over costs ≈ 0.3. ``info`` also holds ``cost``
+    The paper uses the same four terms for both robots and gives no coefficients; the form of each term
+    and every coefficient are ours, and the same as the humanoid's except the torque weight. The impact
+    term is the humanoid's (see :class:`gae_envs.humanoid.GaeHumanoidEnv`): zero whenever the blocks carry
+    the robot's weight however it is shared, large when the floor stops a fall or a hop, so hopping costs
+    in proportion to how hard the robot lands. The first version's impact term, the squared contact force
+    of each block, charged quiet standing ≈ 0.021 per step against an alive bonus of 0.05.
+
+    Defaults: 1·v − 1e-6‖τ‖² − 1e-5 e² + 1.0. The alive bonus is 1.0 (was 0.05), as for the humanoid: see
+    the reward audit (``benchmarks/results/reward_audit``). The torque weight 1e-6 is kept from the first
+    version (full torque on all four blocks costs 0.0036 per step). ``info`` also holds ``cost``
     (= −reward, the paper's cost), ``x_velocity``, ``x_position`` (axle x), ``root_height`` and ``unstable``.
 
     ## Starting State
     The reference configuration is the standing pose of the MJCF: every block upright on its lower end,
     axle at (0, 0, 0.5) m, hinge angles 0, at rest. Uniform noise in [−reset_noise_scale,
-    reset_noise_scale] is added to the axle position, each hinge angle and each velocity; the axle
-    orientation is rotated by a rotation vector drawn from the same cube. With zero action the robot
-    keeps standing for the whole episode.
+    reset_noise_scale] is added to the axle's x-y position, each hinge angle and each velocity; the axle
+    orientation is rotated by a rotation vector drawn from the same cube. The axle height is then set so
+    that the lowest block end just touches the floor (:func:`gae_envs.terms.sample_reset_state`): no start
+    has a block inside the floor (the first version's height noise did, costing up to 1.4 of impact on the
+    first step). With zero action the robot keeps standing for the whole episode.
 
     ## Episode End
     ### Termination
-    - the axle height ``qpos[2]`` falls below ``fall_threshold`` (0.3 m: 60 % of the standing 0.5 m; a
-      robot lying flat has its axle at 0.08 m, one with its blocks splayed ±53° at 0.3 m), or
-    - the simulation becomes unstable (NaN/inf state or a MuJoCo bad-qpos/qvel/qacc warning): the step
-      returns the last finite observation, zero forward and impact terms, ``info["unstable"] = True``.
+    - the axle height ``qpos[2]`` falls below ``fall_threshold`` (our choice, 0.3 m: 60 % of the standing
+      0.5 m; a robot lying flat has its axle at 0.08 m, one with its blocks splayed ±53° at 0.3 m), or
+    - the step is unstable (``info["unstable"] = True``): a NaN or infinite action entry, a non-finite
+      state, or a MuJoCo bad-qpos/qvel/qacc warning; the step returns the last finite observation, zero
+      forward, impact and alive terms and the largest control cost an action in [-1, 1] can have.
     ### Truncation
     After 1000 steps (10 s of simulated time) through ``gym.make``'s ``max_episode_steps``
     (``gym.make("GaeTARS-v0", max_episode_steps=N)`` changes it).
+
+    ## Physics
+    ``integrator="implicitfast"``, timestep 0.005 s, the constraint solver's warm start disabled (so that
+    the single and the batched env integrate alike; see ``benchmarks/env_step.py`` for its cost).
 
     ## Arguments
     ``gym.make("GaeTARS-v0", impact_cost_weight=1e-4, ...)``:
@@ -100,16 +117,24 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     | `frame_skip`            | int   | 2                  | MuJoCo steps (0.005 s) per step: control step 0.01 s    |
     | `forward_reward_weight` | float | 1.0                | weight of the centre-of-mass x velocity                 |
     | `ctrl_cost_weight`      | float | 1e-6               | weight of ‖τ‖² (N² m²)                                  |
-    | `impact_cost_weight`    | float | 1e-5               | weight of ‖f‖² (N²)                                     |
-    | `alive_reward`          | float | 0.05               | reward per non-terminal step                            |
+    | `impact_cost_weight`    | float | 1e-5               | weight of e² (N²), e the block force above the weight   |
+    | `alive_reward`          | float | 1.0                | reward per non-terminal step                            |
     | `fall_threshold`        | float | 0.3                | axle height (m) below which the robot has fallen        |
     | `terminate_when_fallen` | bool  | True               | whether falling ends the episode                        |
     | `reset_noise_scale`     | float | 0.02               | half-width of the uniform reset noise                   |
     | `camera_name`           | str   | "track"            | camera for rgb/depth rendering (tracks the robot)       |
     | `**kwargs`              |       |                    | ``render_mode``, ``width``, ``height``, ``camera_id``   |
 
+    Every number must be finite and ≥ 0, and ``frame_skip`` an integer ≥ 1 (``ValueError`` naming the
+    argument otherwise: :func:`gae_envs.terms.validate_env_kwargs`).
+
     ## Version History
-    * v0: initial version (sb3-gae 0.1).
+    * v0 (sb3-gae 0.1, unreleased; changed in place): the impact term is the blocks' net force in excess
+      of the weight (was the squared contact force of each block); alive bonus 1.0 (was 0.05); the reset
+      rests the lowest block on the floor; a non-finite action is unstable and ends the episode; the terms
+      come from MJCF sensors, the forward velocity is the mean centre-of-mass velocity over the substeps;
+      warm start disabled.
+    * v0 (first version): initial version (sb3-gae 0.1).
     """
 
     root_body = "axle"
@@ -121,7 +146,7 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
         forward_reward_weight: float = 1.0,
         ctrl_cost_weight: float = 1e-6,
         impact_cost_weight: float = 1e-5,
-        alive_reward: float = 0.05,
+        alive_reward: float = 1.0,
         fall_threshold: float = 0.3,
         terminate_when_fallen: bool = True,
         reset_noise_scale: float = 0.02,

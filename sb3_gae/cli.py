@@ -59,6 +59,7 @@ def _train_preparser() -> argparse.ArgumentParser:
     parser.add_argument("--env", default="CartPole-v1")
     parser.add_argument("-conf", "--conf-file", default=None)
     parser.add_argument("-params", "--hyperparams", nargs="+", default=None)
+    parser.add_argument("--vec-env", default="dummy")
     parser.add_argument("-h", "--help", action="store_true")
     return parser
 
@@ -103,21 +104,27 @@ def train(argv: Sequence[str]) -> int:
         except ZooConfigError as e:
             print(f"sb3-gae train: {e}", file=sys.stderr)
             return 2
-    return _zoo_train(argv, resume)
+    return _zoo_train(argv, resume, batched=known.vec_env == "dummy")
 
 
-def _zoo_train(argv: list[str], resume: bool) -> int:
-    """rl-zoo3's train script with :class:`sb3_gae.checkpoints.ResumableExperimentManager` as its manager."""
+def _zoo_train(argv: list[str], resume: bool, batched: bool) -> int:
+    """
+    rl-zoo3's train script with :class:`sb3_gae.checkpoints.ResumableExperimentManager` as its manager; with
+    ``batched`` (``--vec-env dummy``, the default) the GAE robots with ``n_envs > 1`` run batched
+    (:func:`sb3_gae.common.vec_env.batched_zoo_envs`, mujoco.rollout), the rest on DummyVecEnv.
+    """
     import functools
 
     import rl_zoo3.train
 
     from sb3_gae.checkpoints import ResumableExperimentManager, RunFinished
+    from sb3_gae.common.vec_env import batched_zoo_envs
 
     saved = rl_zoo3.train.ExperimentManager
     rl_zoo3.train.ExperimentManager = functools.partial(ResumableExperimentManager, resume=resume)  # type: ignore[misc,assignment]
     try:
-        _run_with_argv(rl_zoo3.train.train, "sb3-gae train", argv)
+        with batched_zoo_envs(enabled=batched):
+            _run_with_argv(rl_zoo3.train.train, "sb3-gae train", argv)
     except RunFinished as e:
         print(e)
     finally:

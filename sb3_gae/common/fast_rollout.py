@@ -1,31 +1,37 @@
 """
-A leaner ``collect_rollouts`` with SB3's semantics and SB3's numbers.
+A leaner ``collect_rollouts`` with SB3's semantics and, to float32 rounding, SB3's numbers.
 
 SB3's collector spends more time in Python around the policy than in the policy's arithmetic: every step
 builds a validated ``torch.distributions.Normal``, goes through a dozen ``nn.Module.__call__`` layers,
 recomputes ``ones_like(mean) * exp(log_std)`` and evaluates the critic and the log-probability, which
-nothing needs before the rollout ends. This collector runs the *same* tensor operations on the same
-shapes, without that scaffolding:
+nothing needs before the rollout ends. This collector runs the same tensor operations without that
+scaffolding:
 
 - the MLP layers are called as ``F.linear`` / activation functions on the modules' own parameters;
 - the Gaussian's standard deviation (constant during a rollout) is computed once per rollout;
 - the sample follows ``torch.distributions.Normal.rsample`` op for op (the noise from torch's generator,
-  the sum ``mean + eps * std`` in float32, which numpy rounds exactly as torch does);
+  the sum ``mean + eps * std`` in float32), so the actions are SB3's bit for bit;
 - for a Box observation and a Gaussian policy (the common case), the critic and the log-probabilities are
-  evaluated once, on the whole rollout, after the last step. Each operation of that batched evaluation is
-  used only where it gives *the same bits* as the per-step evaluation: on the first rollout every row is
-  compared with a per-step evaluation, operation by operation (so a BLAS kernel that sums in another
-  order for a larger matrix is caught and replaced by the per-step loop); later rollouts re-check the
-  first, middle and last step. On this machine a flat matrix product matches the per-step one for 8 envs,
-  a batched ``baddbmm`` matches it for 1 env, and the single-output value head needs the loop at 1 env.
+  evaluated once, on the whole rollout, after the last step. A matrix product over ``n_steps * n_envs`` rows
+  may sum in another order than ``n_steps`` products over ``n_envs`` rows, so these two (and the advantages
+  and returns computed from them) equal SB3's to float32 rounding, not bit for bit.
 
-So actions, values, log-probabilities, timeout bootstraps and therefore the whole rollout buffer are
-bitwise identical to SB3's own ``collect_rollouts`` for the same seed (tests check it). Callbacks get the
-same hooks, in the same order, with the same ``locals`` names; on the batched path ``locals["values"]`` and
-``locals["log_probs"]`` are ``None`` during the steps (they are in the buffer at ``on_rollout_end``), every
-other local is SB3's. Anything the lean path does not know (gSDE, squashed outputs, custom modules inside
-the MLP, non-flatten feature extractors, a custom buffer ``add``) falls back to the generic SB3 calls for
-that part, or to SB3's collector altogether.
+Everything else (observations, actions, rewards, timeout bootstraps, episode starts, episode infos, the
+callback hooks and their order) is SB3's bit for bit on the same policy. ``tests/test_fast_rollout.py``
+compares the two collectors case by case.
+
+Callbacks get SB3's hooks in SB3's order and SB3's ``locals`` names, ``self`` (the algorithm) included,
+with these exceptions: ``idx``, ``done``, ``terminal_obs`` and ``terminal_value`` (the loop variables of
+SB3's timeout bootstrap) are never set, and on the batched path ``obs_tensor``, ``values`` and
+``log_probs`` are ``None`` during the steps (``values`` is the last observation's value at
+``on_rollout_end``; the per-step values and log-probabilities are in the buffer then). Anything the lean
+path does not know (gSDE, squashed outputs, custom modules inside the MLP, non-flatten feature extractors,
+a custom buffer ``add``) falls back to the generic SB3 calls for that part, or to SB3's collector
+altogether.
+
+The collector reproduces SB3 2.9's ``OnPolicyAlgorithm.collect_rollouts``, ``RolloutBuffer.add`` (inlined on
+the batched path) and ``ActorCriticPolicy.forward``; setup.cfg pins ``stable-baselines3`` to that minor
+series and a test fails when their source changes.
 """
 
 from __future__ import annotations
@@ -75,19 +81,6 @@ class _Linear:
     def __call__(self, x: th.Tensor) -> th.Tensor:
         return F.linear(x, self.weight, self.bias)
 
-    def batched(self, x: th.Tensor, n_steps: int, n_envs: int) -> list[th.Tensor]:
-        """Candidates for the rows of ``n_steps`` per-step calls on ``n_envs`` rows each, in one call."""
-        candidates = [F.linear(x, self.weight, self.bias)]
-        if self.bias is not None:
-            out_features, in_features = self.weight.shape
-            per_step = th.baddbmm(
-                self.bias.expand(n_steps, n_envs, out_features),
-                x.view(n_steps, n_envs, in_features),
-                self.weight.t().expand(n_steps, in_features, out_features),
-            )
-            candidates.append(per_step.view(n_steps * n_envs, out_features))
-        return candidates
-
 
 def _layer_ops(module: nn.Module) -> list[Op] | None:
     """The forward of a chain of :data:`~sb3_gae.common.policy_shapes.MLP_LAYERS` as plain calls (None: unknown)."""
@@ -109,79 +102,9 @@ def _chain(ops: Sequence[Op]) -> Op:
     return forward
 
 
-class _ExactBatch:
-    """
-    Evaluates a chain of per-step operations on a whole rollout (``n_steps * n_envs`` rows) at once, with
-    the bits of ``n_steps`` separate per-step evaluations on fresh ``n_envs``-row tensors.
-
-    For each operation the first batched candidate that matches the per-step loop on every row of the first
-    rollout is kept (elementwise functions batch exactly; a matrix product may not); where none does, the
-    per-step loop itself is used. Later rollouts re-check three steps end to end and choose again on a
-    mismatch.
-    """
-
-    def __init__(self, ops: Sequence[Op]):
-        self.ops = list(ops)
-        # (n_steps, n_envs) -> per op: the index of its batched candidate, or -1 / -2: the per-step loop on
-        # views / on fresh copies of the rows
-        self._plans: dict[tuple[int, int], list[int]] = {}
-        self.replans = 0
-
-    @staticmethod
-    def _loop(op: Op, x: th.Tensor, n_steps: int, n_envs: int, fresh: bool = True) -> th.Tensor:
-        """The per-step calls: on fresh copies of each step's rows (as SB3's tensors are), or on views of them."""
-        if fresh:
-            return th.cat([op(x[t * n_envs : (t + 1) * n_envs].clone()) for t in range(n_steps)])
-        return th.cat([op(x[t * n_envs : (t + 1) * n_envs]) for t in range(n_steps)])
-
-    def _reference(self, x: th.Tensor, n_envs: int, steps: Sequence[int]) -> th.Tensor:
-        return th.cat([_chain(self.ops)(x[t * n_envs : (t + 1) * n_envs].clone()) for t in steps])
-
-    def _choose(self, x: th.Tensor, n_steps: int, n_envs: int) -> tuple[th.Tensor, list[int]]:
-        plan = []
-        for op in self.ops:
-            exact = self._loop(op, x, n_steps, n_envs)
-            candidates = op.batched(x, n_steps, n_envs) if isinstance(op, _Linear) else [op(x)]
-            choice = next((i for i, y in enumerate(candidates) if th.equal(y, exact)), None)
-            if choice is None:  # the loop: on views of the rows (-1) where that gives the same bits, else on copies (-2)
-                choice = -1 if th.equal(self._loop(op, x, n_steps, n_envs, fresh=False), exact) else -2
-            plan.append(choice)
-            x = exact
-        return x, plan
-
-    def __call__(self, x: th.Tensor, n_steps: int, n_envs: int) -> th.Tensor:
-        key = (n_steps, n_envs)
-        plan = self._plans.get(key)
-        if plan is not None:
-            out = x
-            for op, choice in zip(self.ops, plan, strict=True):
-                if choice < 0:
-                    out = self._loop(op, out, n_steps, n_envs, fresh=choice == -2)
-                elif isinstance(op, _Linear):
-                    out = op.batched(out, n_steps, n_envs)[choice]
-                else:
-                    out = op(out)
-            steps = sorted({0, n_steps // 2, n_steps - 1})
-            rows = th.cat([out[t * n_envs : (t + 1) * n_envs] for t in steps])
-            if th.equal(rows, self._reference(x, n_envs, steps)):
-                return out
-            self.replans += 1
-        out, self._plans[key] = self._choose(x, n_steps, n_envs)
-        return out
-
-
-class _GaussianLogProb:
-    """``Normal.log_prob`` summed over action dimensions (SB3's ``sum_independent_dims``), op for op."""
-
-    def __init__(self) -> None:
-        self.two_var = self.log_scale = th.ones(1)  # set from the rollout's standard deviation by set_std
-
-    def set_std(self, std: th.Tensor) -> None:
-        self.two_var, self.log_scale = 2 * std[:1] ** 2, std[:1].log()
-
-    def __call__(self, actions_and_means: th.Tensor) -> th.Tensor:
-        actions, means = actions_and_means[:, 0], actions_and_means[:, 1]
-        return (-((actions - means) ** 2) / self.two_var - self.log_scale - _LOG_SQRT_2PI).sum(dim=1)
+def _gaussian_log_prob(actions: th.Tensor, mean: th.Tensor, std: th.Tensor) -> th.Tensor:
+    """``torch.distributions.Normal.log_prob`` op for op, summed over action dimensions (``sum_independent_dims``)."""
+    return (-((actions - mean) ** 2) / (2 * std**2) - std.log() - _LOG_SQRT_2PI).sum(dim=1)
 
 
 def fast_path_supported(model: OnPolicyAlgorithm) -> bool:
@@ -233,9 +156,6 @@ class _LeanPolicy:
             and isinstance(action_ops[0], _Linear)
             and policy.device.type == "cpu"
         )
-        self.batched_values = _ExactBatch([*(critic_ops or []), *(head_ops or [])])
-        self._log_prob = _GaussianLogProb()
-        self.batched_log_prob = _ExactBatch([self._log_prob])
 
     def features(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         if self.plain_box:
@@ -260,9 +180,6 @@ class _LeanPolicy:
         if self._std is None or self._std.shape != mean.shape:
             # DiagGaussianDistribution.proba_distribution: ones_like(mean) * exp(log_std), fixed during a rollout
             self._std = th.ones_like(mean) * self.policy.log_std.exp()
-            self._var = self._std**2
-            self._log_scale = self._std.log()
-            self._log_prob.set_std(self._std)
         return self._std
 
     def __call__(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
@@ -278,8 +195,7 @@ class _LeanPolicy:
         # torch.distributions.Normal.rsample and .log_prob, op for op, then SB3's sum over action dimensions
         eps = th.empty(mean.shape, dtype=mean.dtype, device=mean.device).normal_()
         actions = mean + eps * std
-        log_prob = (-((actions - mean) ** 2) / (2 * self._var) - self._log_scale - _LOG_SQRT_2PI).sum(dim=1)
-        return actions.reshape((-1, *self._action_shape)), values, log_prob
+        return actions.reshape((-1, *self._action_shape)), values, _gaussian_log_prob(actions, mean, std)
 
 
 class _RolloutActor:
@@ -339,9 +255,10 @@ def _finish_batched(lean: _LeanPolicy, buffer: RolloutBuffer, means: np.ndarray,
     with th.no_grad():
         # preprocess_obs: .float() (the buffer keeps the observation space dtype)
         observations = th.from_numpy(buffer.observations[:n_steps].reshape(n_steps * n_envs, -1)).float()
-        values = lean.batched_values(observations, n_steps, n_envs)
-        pairs = np.stack([buffer.actions[:n_steps], means[:n_steps]], axis=2).reshape(n_steps * n_envs, 2, -1)
-        log_probs = lean.batched_log_prob(th.from_numpy(pairs), n_steps, n_envs)
+        values = lean.value_head(lean.critic(observations))
+        actions = th.from_numpy(buffer.actions[:n_steps].reshape(n_steps * n_envs, -1))
+        rollout_means = th.from_numpy(means[:n_steps].reshape(n_steps * n_envs, -1))
+        log_probs = _gaussian_log_prob(actions, rollout_means, lean.std(rollout_means[:n_envs])[:1])
     buffer.values[:n_steps] = values.numpy().reshape(n_steps, n_envs)
     buffer.log_probs[:n_steps] = log_probs.numpy().reshape(n_steps, n_envs)
     if isinstance(buffer, LambdaReturnRolloutBuffer):
@@ -367,6 +284,7 @@ def collect_rollouts_fast(
     :return: False if a callback stopped the rollout early
     """
     assert model._last_obs is not None, "No previous observation was provided"
+    self = model  # SB3's name for the algorithm in the callbacks' locals
     policy = model.policy
     policy.set_training_mode(False)
     lean: _LeanPolicy = getattr(model, "_lean_policy", None) or _LeanPolicy(policy)
@@ -454,9 +372,10 @@ def _collect_batched(
     """
     The loop of :func:`collect_rollouts_fast` for a Box observation and a Gaussian policy: per step only the
     actor and the sample (:class:`_RolloutActor`); the critic, the log-probabilities and the episode
-    timesteps once, on the whole rollout, at the end (with the per-step bits, see :class:`_ExactBatch`).
+    timesteps once, on the whole rollout, at the end.
     The buffer's ``add`` is inlined.
     """
+    self = model  # SB3's name for the algorithm in the callbacks' locals
     policy = model.policy
     n_steps = 0
     buffer = rollout_buffer

@@ -80,9 +80,10 @@ api_members: dict[str, str | None] = {  # None: the module's docstring only
     "gae_envs": "ENV_IDS, MAX_EPISODE_STEPS",
     "gae_envs.base": "asset_path, small_rotation_quat",  # GaeLocomotionEnv is on env_cards.md
     "sb3_gae.cli": "main",
+    "sb3_gae.diagnostics": None,  # re-exports, documented in the package's modules
     "sb3_gae.version": "__version__",
 }
-api_extra_data = {"sb3_gae.diagnostics": ["COLUMNS"]}  # referred to as :data:`COLUMNS`, not in __all__
+api_extra_data = {"sb3_gae.diagnostics.estimate": ["COLUMNS"]}  # referred to as :data:`COLUMNS`, not in __all__
 
 # -- warnings are errors; internal references must resolve -----------------------------------------
 nitpicky = True

@@ -30,6 +30,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 from sb3_gae import GAETRPO, cli
 from sb3_gae import diagnostics as diag
 from sb3_gae.common.buffers import lambda_return_advantages
+from sb3_gae.diagnostics.estimate import _critic_values
 from sb3_gae.gae_trpo.gae_trpo import actor_critic_parameters
 
 H = 3
@@ -319,7 +320,7 @@ def test_every_estimator_sees_the_same_batches(monkeypatch):
         calls.append((observations.copy(), actions.copy(), set(weights)))
         return original(policy, params, observations, actions, weights)
 
-    monkeypatch.setattr(diag, "policy_gradients", spy)
+    monkeypatch.setattr(diag.estimate, "policy_gradients", spy)  # where gradient_diagnostics looks it up
     CountingEnv.steps = 0
     model = make_model(wrapper=CountingEnv)
     lambdas, gammas, k, chunks = (0.0, 0.9, 1.0), (0.8, 0.99), 5, 3
@@ -421,9 +422,9 @@ def test_collector_matches_sb3_collect_rollouts():
     np.testing.assert_array_equal(rollout.observations, buffer.observations)
     np.testing.assert_array_equal(rollout.actions, buffer.actions[..., 0])
     np.testing.assert_array_equal(rollout.timesteps, buffer.timesteps)
-    values = diag._critic_values(model.policy, rollout.flat_observations()).reshape(40, 2)
-    v_last = diag._critic_values(model.policy, rollout.last_observations)
-    v_timeout = diag._critic_values(model.policy, rollout.timeout_observations)
+    values = _critic_values(model.policy, rollout.flat_observations()).reshape(40, 2)
+    v_last = _critic_values(model.policy, rollout.last_observations)
+    v_timeout = _critic_values(model.policy, rollout.timeout_observations)
     adv = diag.estimator_advantages(rollout, values, v_last, v_timeout, model.gamma, model.gae_lambda)
     np.testing.assert_allclose(adv, buffer.advantages, rtol=1e-4, atol=1e-4)
 

@@ -265,6 +265,15 @@ def _finish_batched(lean: _LeanPolicy, buffer: RolloutBuffer, means: np.ndarray,
         buffer.record_episode_steps_batch(n_steps)
 
 
+def _lean_policy_of(model: OnPolicyAlgorithm) -> _LeanPolicy:
+    """The model's :class:`_LeanPolicy`, built again when the model's policy object changed (e.g. a load)."""
+    lean: _LeanPolicy | None = getattr(model, "_lean_policy", None)
+    if lean is None or lean.policy is not model.policy:
+        lean = _LeanPolicy(model.policy)
+        model._lean_policy = lean  # type: ignore[attr-defined]
+    return lean
+
+
 def collect_rollouts_fast(
     model: OnPolicyAlgorithm,
     env: VecEnv,
@@ -287,10 +296,7 @@ def collect_rollouts_fast(
     self = model  # SB3's name for the algorithm in the callbacks' locals
     policy = model.policy
     policy.set_training_mode(False)
-    lean: _LeanPolicy = getattr(model, "_lean_policy", None) or _LeanPolicy(policy)
-    if lean.policy is not policy:
-        lean = _LeanPolicy(policy)
-    model._lean_policy = lean  # type: ignore[attr-defined]
+    lean = _lean_policy_of(model)
     lean.start_rollout(env.num_envs)
     if lean.batched_ok and _supports_batched_buffer(rollout_buffer) and not isinstance(model._last_obs, dict):
         return _collect_batched(model, lean, env, callback, rollout_buffer, n_rollout_steps)

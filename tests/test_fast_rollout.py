@@ -140,6 +140,9 @@ def test_fast_collector_matches_sb3(env_id, max_episode_steps, normalize):
     assert fast_path_supported(fast)
     truncations = sum(info.get("TimeLimit.truncated", False) for step in slow_rec.seen for info in step["infos"])
     assert (truncations > 0) == (max_episode_steps < 100)
+    # the second rollout ran on the policy the first iteration trained (read live, not a stale copy)
+    (first, _), (second, _) = fast_rec.snapshots
+    assert any(not th.equal(first[name], second[name]) for name in first)
     assert_same_buffers(fast.rollout_buffer, slow.rollout_buffer)
     batched = env_id == "Pendulum-v1"  # Box observations and a Gaussian policy: critic and log-prob at the end
     if not batched:  # the per-step path runs SB3's operations on SB3's shapes: the same bits

@@ -2,11 +2,13 @@
 Single-env step cost of the GAE robots against their physics, side by side in one run (issue 14 item 1).
 
 For each robot and action policy (zero, random) it runs ``env.step`` on the raw env and through
-``gym.make``'s wrappers, recording the MuJoCo state before every step, then replays the recorded states
-through ``mj_step × frame_skip`` alone on a scratch ``MjData``: the physics of exactly the same steps.
-It prints µs per step of each and the ratios env/physics, and the physics time of the same states with
-the solver's warm start enabled and disabled (whatever the MJCF says). ``--profile DIR`` writes a
-pyinstrument text profile of the raw env's steps per robot.
+``gym.make``'s wrappers (same seed and actions, so the same trajectory), recording the MuJoCo state before
+every step, and replays the recorded states through ``mj_step × frame_skip`` alone on a scratch
+``MjData``: the physics of exactly the same steps. The columns are interleaved in chunks of 1000 steps and
+timed in process CPU time, so that the load of other processes on a shared machine hits them alike. It
+prints µs per step of each and the ratios env/physics (over all steps, and the median over chunks), and the
+physics time of the same states with the solver's warm start enabled and disabled (whatever the MJCF says).
+``--profile DIR`` writes a pyinstrument text profile of the raw env's steps per robot.
 
     OMP_NUM_THREADS=1 python benchmarks/env_step.py --steps 20000 --json benchmarks/results/env_step/after.json
 """
@@ -27,27 +29,29 @@ import numpy as np
 import gae_envs
 
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # includes qacc_warmstart, so a replay integrates the same way
+CLOCK = time.process_time  # CPU time of this process: what other processes' load cannot inflate by preemption
 
 
-def run_env(env: gym.Env, raw: Any, actions: np.ndarray, seed: int) -> tuple[float, np.ndarray, int]:
-    """Step ``env`` through ``actions`` (resetting at episode ends); µs/step of ``env.step`` and the states before each."""
+def run_env(env: gym.Env, raw: Any, actions: np.ndarray, states: np.ndarray | None) -> float:
+    """Step ``env`` through ``actions`` (resetting at episode ends); CPU seconds in ``env.step``.
+
+    With ``states`` given, the MuJoCo state before each step is recorded there (outside the timing).
+    """
     model, data = raw.model, raw.data
-    states = np.zeros((len(actions), mujoco.mj_stateSize(model, STATE)))
-    env.reset(seed=seed)
-    elapsed, episodes = 0.0, 0
+    elapsed = 0.0
     for t, action in enumerate(actions):
-        mujoco.mj_getState(model, data, states[t], STATE)
-        start = time.perf_counter()
+        if states is not None:
+            mujoco.mj_getState(model, data, states[t], STATE)
+        start = CLOCK()
         _, _, terminated, truncated, _ = env.step(action)
-        elapsed += time.perf_counter() - start
+        elapsed += CLOCK() - start
         if terminated or truncated:
             env.reset()
-            episodes += 1
-    return 1e6 * elapsed / len(actions), states, episodes
+    return elapsed
 
 
 def replay_physics(model: mujoco.MjModel, states: np.ndarray, actions: np.ndarray, frame_skip: int, warmstart: bool) -> float:
-    """µs per env step of ``mj_step × frame_skip`` alone from each recorded state."""
+    """CPU seconds of ``mj_step × frame_skip`` alone from each recorded state (warm start on or off)."""
     saved = model.opt.disableflags
     if warmstart:
         model.opt.disableflags = saved & ~int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)
@@ -59,16 +63,18 @@ def replay_physics(model: mujoco.MjModel, states: np.ndarray, actions: np.ndarra
         for state, action in zip(states, actions, strict=True):
             mujoco.mj_setState(model, data, state, STATE)
             data.ctrl[:] = action
-            start = time.perf_counter()
+            start = CLOCK()
             for _ in range(frame_skip):
                 mujoco.mj_step(model, data)
-            elapsed += time.perf_counter() - start
+            elapsed += CLOCK() - start
     finally:
         model.opt.disableflags = saved
-    return 1e6 * elapsed / len(states)
+    return elapsed
 
 
-def measure(env_id: str, policy: str, steps: int, seed: int) -> dict[str, Any]:
+def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict[str, Any]:
+    """Interleaved in chunks of ``chunk`` steps (raw env, its physics, the wrapped env, physics with warm start
+    on and off), so that a change of the machine's load hits every column alike."""
     wrapped = gym.make(env_id)
     raw_env = gym.make(env_id).unwrapped
     nu = raw_env.action_space.shape[0]
@@ -79,26 +85,36 @@ def measure(env_id: str, policy: str, steps: int, seed: int) -> dict[str, Any]:
         actions = rng.uniform(-1.0, 1.0, size=(steps, nu)).astype(np.float32)
     frame_skip = raw_env.frame_skip
     warm_in_model = not (raw_env.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_WARMSTART))
-    # interleave: raw env, physics, wrapped env, physics with the other warm-start setting
-    raw_us, states, episodes = run_env(raw_env, raw_env, actions, seed)
-    physics_us = replay_physics(raw_env.model, states, actions, frame_skip, warmstart=warm_in_model)
-    wrapped_us, _, _ = run_env(wrapped, wrapped.unwrapped, actions, seed)
-    physics_ws_on = replay_physics(raw_env.model, states, actions, frame_skip, warmstart=True)
-    physics_ws_off = replay_physics(raw_env.model, states, actions, frame_skip, warmstart=False)
+    raw_env.reset(seed=seed)
+    wrapped.reset(seed=seed)  # the same seed and actions: the same trajectory as the raw env
+    totals = dict.fromkeys(("raw", "wrapped", "physics", "ws_on", "ws_off"), 0.0)
+    ratios = []
+    for begin in range(0, steps, chunk):
+        part = actions[begin : begin + chunk]
+        states = np.zeros((len(part), mujoco.mj_stateSize(raw_env.model, STATE)))
+        raw_s = run_env(raw_env, raw_env, part, states)
+        physics_s = replay_physics(raw_env.model, states, part, frame_skip, warmstart=warm_in_model)
+        totals["raw"] += raw_s
+        totals["physics"] += physics_s
+        totals["wrapped"] += run_env(wrapped, wrapped.unwrapped, part, None)
+        totals["ws_on"] += replay_physics(raw_env.model, states, part, frame_skip, warmstart=True)
+        totals["ws_off"] += replay_physics(raw_env.model, states, part, frame_skip, warmstart=False)
+        ratios.append(raw_s / physics_s)
+    us = {key: 1e6 * value / steps for key, value in totals.items()}
     return {
         "env": env_id,
         "policy": policy,
         "steps": steps,
-        "episodes": episodes,
         "frame_skip": frame_skip,
         "warmstart_in_model": warm_in_model,
-        "physics_us": physics_us,
-        "raw_env_us": raw_us,
-        "gym_make_env_us": wrapped_us,
-        "raw_ratio": raw_us / physics_us,
-        "gym_make_ratio": wrapped_us / physics_us,
-        "physics_warmstart_on_us": physics_ws_on,
-        "physics_warmstart_off_us": physics_ws_off,
+        "physics_us": us["physics"],
+        "raw_env_us": us["raw"],
+        "gym_make_env_us": us["wrapped"],
+        "raw_ratio": us["raw"] / us["physics"],
+        "raw_ratio_median_of_chunks": float(np.median(ratios)),
+        "gym_make_ratio": us["wrapped"] / us["physics"],
+        "physics_warmstart_on_us": us["ws_on"],
+        "physics_warmstart_off_us": us["ws_off"],
     }
 
 
@@ -125,18 +141,20 @@ def main() -> None:
     parser.add_argument("--policies", nargs="+", default=["zero", "random"], choices=["zero", "random"])
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--chunk", type=int, default=1000, help="steps per interleaved chunk")
     parser.add_argument("--json", default=None, help="write the results here")
     parser.add_argument("--profile", default=None, help="folder for pyinstrument text profiles of the raw env")
     args = parser.parse_args()
 
-    rows = [measure(env_id, policy, args.steps, args.seed) for env_id in args.envs for policy in args.policies]
-    header = "| env | actions | physics µs/step | env.step raw µs | ratio | env.step gym.make µs | ratio "
+    rows = [measure(env_id, policy, args.steps, args.seed, args.chunk) for env_id in args.envs for policy in args.policies]
+    header = "| env | actions | physics µs/step | env.step raw µs | ratio (chunk median) | env.step gym.make µs | ratio "
     header += "| physics warmstart on / off µs |"
     print(header)
     print("|" + "---|" * 8)
     for r in rows:
         print(
-            f"| {r['env']} | {r['policy']} | {r['physics_us']:.1f} | {r['raw_env_us']:.1f} | {r['raw_ratio']:.2f}× "
+            f"| {r['env']} | {r['policy']} | {r['physics_us']:.1f} | {r['raw_env_us']:.1f} "
+            f"| {r['raw_ratio']:.2f}× ({r['raw_ratio_median_of_chunks']:.2f}×) "
             f"| {r['gym_make_env_us']:.1f} | {r['gym_make_ratio']:.2f}× "
             f"| {r['physics_warmstart_on_us']:.1f} / {r['physics_warmstart_off_us']:.1f} |"
         )

@@ -77,7 +77,7 @@ api_members: dict[str, str | None] = {  # None: the module's docstring only
     "sb3_gae": None,  # re-exports, documented where they are defined
     "sb3_gae.gae_trpo.gae_trpo": "value_potential",  # GAETRPO: gae_trpo.md; per_state_kl, ...: trust_region.md
     "gae_envs": "ENV_IDS, MAX_EPISODE_STEPS",
-    "gae_envs.base": "asset_path, small_rotation_quat",  # GaeLocomotionEnv is on env_cards.md
+    "gae_envs.base": "asset_path",  # GaeLocomotionEnv is on env_cards.md
     "sb3_gae.cli": "main",
     "sb3_gae.version": "__version__",
 }

@@ -220,7 +220,7 @@ def brute_force_step(env: GaeLocomotionEnv, reference: mujoco.MjData, action: np
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_reward_terms_match_a_brute_force_recomputation(env_id):
+def test_reward_is_exact_sum_of_info_terms(env_id):
     """Each term against MuJoCo's contact forces, Jacobians and controls; the reward is their exact sum."""
     env = gym.make(env_id)
     raw = env.unwrapped

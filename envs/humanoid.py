@@ -98,11 +98,13 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     and the net force rather than each contact point's, so that the value does not depend on how many
     contact points MuJoCo uses for one foot.
 
-    *The alive bonus (our choice).* 1.0 per step, five times the first version's 0.2: the reward audit
-    (``benchmarks/results/reward_audit``) shows that under 0.2 falling forward paid about as much as
-    standing; under 1.0 staying up for an episode is worth about 100 discounted (γ = 0.99) against
-    at most about 40 for any dive or for random actions, and moving forward while staying up is worth
-    more still. Torque weight 1e-5 and impact weight 1e-5 are kept from the first version.
+    *The alive bonus (our choice).* 1.0 per step, five times the first version's 0.2. The reward audit
+    (``benchmarks/reward_audit.py``, ``benchmarks/results/reward_audit``) found that under 0.2 standing
+    still for a whole episode was worth 7.7 discounted (γ = 0.99), barely more than toppling over with zero
+    action (5.1), and the committed 1M-step policies' lunge (≈ 15 undiscounted) as much as toppling. Under
+    1.0 standing is worth 100 against 73 (zero action), 41 (random actions) and 27 (a scripted dive), and
+    the hand-made forward controller of the audit (0.41 m/s for 1000 steps) 120: staying up and moving
+    forward pays most. Torque weight 1e-5 and impact weight 1e-5 are the first version's.
 
     ``info`` also holds ``cost`` (= −reward, the paper's cost), ``x_velocity``, ``x_position`` (root x),
     ``root_height`` and ``unstable``.

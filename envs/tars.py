@@ -79,9 +79,12 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     in proportion to how hard the robot lands. The first version's impact term, the squared contact force
     of each block, charged quiet standing ≈ 0.021 per step against an alive bonus of 0.05.
 
-    Defaults: 1·v − 1e-6‖τ‖² − 1e-5 e² + 1.0. The alive bonus is 1.0 (was 0.05), as for the humanoid: see
-    the reward audit (``benchmarks/results/reward_audit``). The torque weight 1e-6 is kept from the first
-    version (full torque on all four blocks costs 0.0036 per step). ``info`` also holds ``cost``
+    Defaults: 1·v − 1e-6‖τ‖² − 1e-5 e² + 1.0. The alive bonus is 1.0 (was 0.05), as for the humanoid. In the
+    reward audit (``benchmarks/results/reward_audit``) standing for a whole episode was worth 1.4 discounted
+    (γ = 0.99) under the first version; under the new defaults it is worth 100 against 88 (random actions)
+    and 28 (a scripted forward tip-over), and the audit's slow hand-made forward controller (0.08 m/s for
+    1000 steps) 115. The torque weight 1e-6 is kept from the first version (full torque on all four blocks
+    costs 0.0036 per step). ``info`` also holds ``cost``
     (= −reward, the paper's cost), ``x_velocity``, ``x_position`` (axle x), ``root_height`` and ``unstable``.
 
     ## Starting State

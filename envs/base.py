@@ -159,9 +159,9 @@ class GaeLocomotionEnv(MujocoEnv):
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float64], np.float64, bool, bool, dict[str, Any]]:
         model, data, sensordata = self.model, self.data, self._sensordata
-        self._action[0] = action  # raises on a wrong shape
         if np.shape(action) != (model.nu,):
             raise ValueError(f"Action dimension mismatch. Expected {(model.nu,)}, found {np.shape(action)}")
+        self._action[0] = action
         # compared with the count at the end of the last step/reset, so that an instability raised in
         # between (e.g. by set_state's mj_forward, after which MuJoCo has already auto-reset) is caught too
         warnings_before = self._warnings_seen
@@ -183,7 +183,7 @@ class GaeLocomotionEnv(MujocoEnv):
             observation = self._last_finite_obs.copy()
         else:
             observation = self._get_obs()
-            self._last_finite_obs = observation
+            self._last_finite_obs = observation.copy()  # not the caller's array, which it may modify
         reward = terms.reward[0]
         info = {
             "reward_forward": float(terms.reward_forward[0]),

@@ -529,6 +529,17 @@ def test_non_finite_action_is_unstable_and_ends_the_episode(env_id, bad, tmp_pat
     assert not env.step(zero_action(env))[4]["unstable"]
 
 
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("shape", [(1,), (11,), (2, 10), ()])
+def test_wrong_action_shape_raises(env_id, shape):
+    env = make_unwrapped(env_id)
+    env.reset(seed=0)
+    state = env.data.qpos.copy()
+    with pytest.raises(ValueError, match="Action dimension mismatch"):
+        env.step(np.zeros(shape, dtype=np.float32))
+    np.testing.assert_array_equal(env.data.qpos, state)  # refused before any physics
+
+
 GOOD_KWARGS = dict(
     frame_skip=2,
     forward_reward_weight=1.0,

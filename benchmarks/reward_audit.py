@@ -28,7 +28,8 @@ The per-run numbers go to ``--out/<label>.json``; the markdown tables of every J
 ``--out/README.md``. Run once on the environments of a given version of the package and label it, e.g.
 
     OMP_NUM_THREADS=1 python benchmarks/reward_audit.py --label new
-    OMP_NUM_THREADS=1 PYTHONPATH=/path/to/old/package python benchmarks/reward_audit.py --label old
+    OMP_NUM_THREADS=1 PYTHONPATH=/path/to/old/package python benchmarks/reward_audit.py --label old \
+        --source "commit c5f2861 (the first version), envs/ copied to /path/to/old/package/gae_envs"
 
 Only ``gym.make`` and the ``info`` terms are used, so the same script audits any version of ``gae_envs``.
 """
@@ -135,12 +136,14 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
     rewards: list[float] = []
     velocities: list[float] = []
     impacts: list[float] = []
+    unstable = False
     t = 0
     while True:
         obs, reward, terminated, truncated, info = env.step(policy(obs, t).astype(np.float32))
         rewards.append(float(reward))
         velocities.append(float(info["x_velocity"]))
         impacts.append(float(info["reward_impact"]))
+        unstable |= bool(info["unstable"])
         for key in TERMS:
             sums[key] += float(info[key])
         t += 1
@@ -154,6 +157,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
         "mean_velocity": float(np.mean(velocities)),
         "first_step_impact": impacts[0],
         "worst_step_impact": min(impacts),
+        "unstable": unstable,
         **{f"mean_{key}": value / len(rewards) for key, value in sums.items()},
     }
 
@@ -191,6 +195,7 @@ COLUMNS = [
     ("first_step_impact", "impact, 1st step", "{:.3f}"),
     ("return", "return", "{:.1f}"),
     ("discounted_return", "disc. return γ=0.99", "{:.1f}"),
+    ("unstable", "unstable runs", "{:.0f}"),
 ]
 
 
@@ -209,14 +214,17 @@ def markdown(all_results: list[dict[str, Any]]) -> str:
                 continue
             entry = results["envs"][env_id]
             coefs = ", ".join(f"{k}={v}" for k, v in entry["coefficients"].items())
-            lines += [f"### {results['label']} ({coefs})", ""]
+            lines += [f"### {results['label']} ({coefs})", "", f"gae_envs from {results.get('source', '?')}.", ""]
             lines.append("| behaviour | " + " | ".join(title for _, title, _ in COLUMNS) + " |")
             lines.append("|---" * (len(COLUMNS) + 1) + "|")
             for name, data in entry["behaviours"].items():
                 cells = []
                 for key, _, fmt in COLUMNS:
                     values = np.array([run[key] for run in data["runs"]], dtype=np.float64)
-                    cells.append(f"{fmt.format(values.mean())} ± {fmt.format(values.std())}")
+                    if key == "unstable":
+                        cells.append(f"{int(values.sum())} of {len(values)}")
+                    else:
+                        cells.append(f"{fmt.format(values.mean())} ± {fmt.format(values.std())}")
                 lines.append(f"| {name} | " + " | ".join(cells) + " |")
             lines.append("")
     return "\n".join(lines) + "\n"
@@ -227,10 +235,12 @@ def main() -> None:
     parser.add_argument("--envs", nargs="+", default=list(gae_envs.ENV_IDS))
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--label", default="new", help="name of this version of the environments (file name)")
+    parser.add_argument("--source", default="this checkout", help="where this version of gae_envs comes from (for the report)")
     parser.add_argument("--out", default=os.path.join("benchmarks", "results", "reward_audit"))
     args = parser.parse_args()
 
     results = audit(args.envs, args.seeds, args.label)
+    results["source"] = args.source
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, f"{args.label}.json"), "w") as f:
         json.dump(results, f, indent=2)

@@ -137,8 +137,8 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     ## Physics
     ``integrator="implicitfast"``, timestep 0.005 s, and the constraint solver's warm start disabled
     (``<flag warmstart="disable"/>``): ``mujoco.rollout``, which steps the batched env, cannot carry the
-    warm start from one step to the next, and both paths must integrate alike. It costs no measurable
-    physics time here (``benchmarks/env_step.py``).
+    warm start from one step to the next, and both paths must integrate alike. It costs the humanoid no
+    measurable physics time (``benchmarks/env_step.py``: 23.5 µs per step with it, 23.0 without, zero action).
 
     ## Arguments
     ``gym.make("GaeHumanoid-v0", ctrl_cost_weight=1e-4, ...)``:

@@ -109,7 +109,9 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
 
     ## Physics
     ``integrator="implicitfast"``, timestep 0.005 s, the constraint solver's warm start disabled (so that
-    the single and the batched env integrate alike; see ``benchmarks/env_step.py`` for its cost).
+    the single and the batched env integrate alike). It costs TARS up to ≈ 18 % of its physics time while
+    it stands on its four blocks (``benchmarks/env_step.py``: 22.5 µs per step with it, 26.5 without, zero
+    action) and nothing measurable under random actions.
 
     ## Arguments
     ``gym.make("GaeTARS-v0", impact_cost_weight=1e-4, ...)``:

@@ -220,7 +220,7 @@ def brute_force_step(env: GaeLocomotionEnv, reference: mujoco.MjData, action: np
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_reward_terms_match_a_brute_force_recomputation(env_id):
+def test_reward_is_exact_sum_of_info_terms(env_id):
     """Each term against MuJoCo's contact forces, Jacobians and controls; the reward is their exact sum."""
     env = gym.make(env_id)
     raw = env.unwrapped
@@ -527,6 +527,17 @@ def test_non_finite_action_is_unstable_and_ends_the_episode(env_id, bad, tmp_pat
     assert reward < 0.0
     env.reset(seed=1)
     assert not env.step(zero_action(env))[4]["unstable"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("shape", [(1,), (11,), (2, 10), ()])
+def test_wrong_action_shape_raises(env_id, shape):
+    env = make_unwrapped(env_id)
+    env.reset(seed=0)
+    state = env.data.qpos.copy()
+    with pytest.raises(ValueError, match="Action dimension mismatch"):
+        env.step(np.zeros(shape, dtype=np.float32))
+    np.testing.assert_array_equal(env.data.qpos, state)  # refused before any physics
 
 
 GOOD_KWARGS = dict(

@@ -1,7 +1,7 @@
 # Paper Figures 4 and 5: GAE λ on the 3D humanoid and on TARS, 3 seeds each (paper §6.3), γ = 0.99.
 # Scaled to this 2-core machine: batches of 2048 transitions and 200 000 steps per run (≈ 98 policy
-# iterations). The original work ran hundreds of iterations of tens of thousands of timesteps each:
-# this is roughly 1/250 of the paper's experience per run, enough for the early part of the curves only.
+# iterations). The paper's text states no batch size or budget; this is our choice, enough for the early
+# part of the curves only.
 name: fig45_robots
 envs: [GaeHumanoid-v0, GaeTARS-v0]
 n_timesteps: 200000

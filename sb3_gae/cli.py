@@ -32,7 +32,7 @@ commands:
 
 def _parse_kv(values: Sequence[str], option: str) -> dict[str, Any]:
     """``key:value`` pairs with Python-literal values (parsed, never evaluated)."""
-    from sb3_gae.zoo import literal_value
+    from sb3_gae.runs import literal_value
 
     result: dict[str, Any] = {}
     for item in values:
@@ -229,7 +229,7 @@ def _deterministic(args: argparse.Namespace) -> bool:
 def enjoy(argv: Sequence[str]) -> int:
     """
     ``sb3-gae enjoy``: rl-zoo3's enjoy, reading the run's saved configuration safely (see
-    :func:`sb3_gae.zoo.load_trained_agent`).
+    :func:`sb3_gae.runs.load_trained_agent`).
 
     :param argv: the command line after ``enjoy``
     :return: exit status
@@ -253,7 +253,8 @@ def enjoy(argv: Sequence[str]) -> int:
     import torch as th
     from stable_baselines3.common.utils import set_random_seed
 
-    from sb3_gae.zoo import ZooConfigError, load_trained_agent
+    from sb3_gae.runs import load_trained_agent
+    from sb3_gae.zoo import ZooConfigError
 
     set_random_seed(args.seed)
     if args.num_threads > 0:
@@ -336,7 +337,8 @@ def record_video(argv: Sequence[str]) -> int:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecVideoRecorder
 
-    from sb3_gae.zoo import ZooConfigError, load_trained_agent
+    from sb3_gae.runs import load_trained_agent
+    from sb3_gae.zoo import ZooConfigError
 
     set_random_seed(args.seed)
     try:
@@ -385,7 +387,7 @@ def record_video(argv: Sequence[str]) -> int:
 
 def plot(argv: Sequence[str]) -> int:
     """
-    ``sb3-gae plot``: learning curves of zoo run folders to a PNG (see :func:`sb3_gae.zoo.plot_runs`).
+    ``sb3-gae plot``: learning curves of zoo run folders to a PNG (see :func:`sb3_gae.runs.plot_runs`).
 
     :param argv: the command line after ``plot``
     :return: exit status
@@ -407,7 +409,7 @@ def plot(argv: Sequence[str]) -> int:
     parser.add_argument("--fontsize", type=int, default=12)
     args = parser.parse_args(argv)
 
-    from sb3_gae.zoo import plot_runs
+    from sb3_gae.runs import plot_runs
 
     try:
         runs = plot_runs(

@@ -14,7 +14,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from tensorboard.plugins.hparams import plugin_data_pb2
 
 from sb3_gae.cli import main
-from sb3_gae.zoo import load_run_yaml
+from sb3_gae.runs import load_run_yaml
 
 ROBOT = "GaeTARS-v0"
 # statistics GAETRPO logs itself (policy step and Eq. 26 value step) and SB3's rollout means

@@ -20,7 +20,8 @@ import pytest
 import yaml
 
 from sb3_gae.cli import main
-from sb3_gae.zoo import ZooConfigError, load_run_yaml, saved_hyperparams
+from sb3_gae.runs import load_run_yaml, saved_hyperparams
+from sb3_gae.zoo import ZooConfigError
 
 STEPS, N_STEPS, SAVE = 3072, 256, 512
 
@@ -60,7 +61,7 @@ def test_killed_train_resumes_whole(tmp_path):
     from stable_baselines3.common.monitor import load_results
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from sb3_gae.zoo import load_trained_agent
+    from sb3_gae.runs import load_trained_agent
 
     folder = tmp_path / "logs"
     run_dir = folder / "gae_trpo" / "CartPole-v1_1"

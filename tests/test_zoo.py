@@ -17,21 +17,23 @@ from torch import nn
 
 from sb3_gae import GAETRPO
 from sb3_gae.callbacks import DashboardCallback
+from sb3_gae.runs import (
+    UnresolvedPythonTag,
+    literal_value,
+    load_run_yaml,
+    plot_runs,
+    saved_env_kwargs,
+    saved_hyperparams,
+)
 from sb3_gae.zoo import (
     ALGO_NAME,
-    UnresolvedPythonTag,
     ZooConfigError,
     convert_gae_trpo_params,
     default_config,
     hyperparams_dir,
-    literal_value,
     load_hyperparams_file,
-    load_run_yaml,
-    plot_runs,
     register,
     sample_gae_trpo_params,
-    saved_env_kwargs,
-    saved_hyperparams,
     validate_hyperparams_file,
     validate_override_keys,
 )

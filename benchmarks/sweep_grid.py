@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sb3_gae.zoo import ZooConfigError, algo_class
+
 GRID_KEYS = {
     "name",
     "envs",
@@ -95,6 +97,11 @@ def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
             raise ValueError(f"{path}: variants[{i}] needs 'label' and 'algo' (and optional 'params'), got {sorted(variant)}")
         if not re.fullmatch(r"(zoo:)?[A-Za-z_][A-Za-z0-9_]*", str(variant["algo"])):
             raise ValueError(f"{path}: variants[{i}].algo must be an algorithm name, got {variant['algo']!r}")
+        if variant["algo"] != "random":  # the uniform-random baseline is the one name outside the registry
+            try:
+                algo_class(str(variant["algo"]).removeprefix("zoo:"))
+            except ZooConfigError as err:
+                raise ValueError(f"{path}: variants[{i}].algo: {err}") from None
         _check_params(f"{path}: variants[{i}].params", variant.get("params") or {})
     _check_data(f"{path}: env_kwargs", grid.get("env_kwargs") or {})
     _check_data(f"{path}: eval", grid.get("eval") or {})

@@ -33,19 +33,24 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import torch as th
-from sb3_contrib import TRPO
-from stable_baselines3 import PPO
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
 from torch import nn
 
 import sb3_gae
-from sb3_gae import GAETRPO
 from sb3_gae.common.vec_env import GaeSB3VecEnv
+from sb3_gae.zoo import algo_class
 
 NETWORK = {"net_arch": {"pi": [50, 50], "vf": [50, 50]}, "activation_fn": nn.ReLU}
-# GAETRPO-autograd: GAETRPO with autograd's Fisher / Gauss-Newton products instead of the hand-written ones
-ALGOS = {"TRPO": TRPO, "GAETRPO": GAETRPO, "PPO": PPO, "GAETRPO-autograd": GAETRPO}
+# benchmark labels -> (zoo algorithm name, extra constructor arguments): variants on top of the one registry,
+# sb3_gae.zoo.algo_class. GAETRPO-autograd: GAETRPO with autograd's Fisher / Gauss-Newton products instead of
+# the hand-written ones.
+VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
+    "TRPO": ("trpo", {}),
+    "GAETRPO": ("gae_trpo", {}),
+    "PPO": ("ppo", {}),
+    "GAETRPO-autograd": ("gae_trpo", {"hand_curvature": False}),
+}
 
 
 def peak_rss_mb() -> float:
@@ -118,9 +123,8 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace, vec_env: 
         kwargs["fast_rollouts"] = False
     if algo.startswith("GAETRPO") and args.curvature_sub_sampling > 1:
         kwargs["curvature_sub_sampling_factor"] = args.curvature_sub_sampling
-    if algo == "GAETRPO-autograd":
-        kwargs["hand_curvature"] = False
-    model = ALGOS[algo]("MlpPolicy", env, **kwargs)
+    name, variant_kwargs = VARIANTS[algo]
+    model = algo_class(name)("MlpPolicy", env, **kwargs, **variant_kwargs)
     model.learn(n_steps * n_envs)  # warm-up iteration (not timed)
     totals = timed(model)
     total = n_steps * n_envs * args.iterations
@@ -288,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--envs", nargs="+", default=["Hopper-v5"])
     parser.add_argument("--n-envs", nargs="+", type=int, default=[1])
-    parser.add_argument("--algos", nargs="+", default=["TRPO", "GAETRPO"], choices=sorted(ALGOS))
+    parser.add_argument("--algos", nargs="+", default=["TRPO", "GAETRPO"], choices=sorted(VARIANTS))
     parser.add_argument("--n-steps", type=int, default=2048, help="batch size (transitions per iteration, all envs)")
     parser.add_argument("--iterations", type=int, default=5, help="timed iterations per algorithm")
     parser.add_argument("--seed", type=int, default=0)

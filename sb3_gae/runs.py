@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
-from sb3_gae.zoo import ZooConfigError, algo_parameters, register
+from sb3_gae.zoo import ZooConfigError, algo_class, algo_parameters, register
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -258,7 +258,7 @@ def load_trained_agent(
     """
     from huggingface_sb3 import EnvironmentName
     from rl_zoo3.exp_manager import ExperimentManager
-    from rl_zoo3.utils import ALGOS, create_test_env, get_model_path
+    from rl_zoo3.utils import create_test_env, get_model_path
 
     register()
     env_name = EnvironmentName(env_id)
@@ -300,7 +300,7 @@ def load_trained_agent(
     load_kwargs: dict[str, Any] = {"seed": seed}
     if "buffer_size" in algo_parameters(algo):
         load_kwargs["buffer_size"] = 1  # off-policy: no replay memory needed to act
-    model = ALGOS[algo].load(model_path, env=env, custom_objects=custom_objects, device=device, **load_kwargs)
+    model = algo_class(algo).load(model_path, env=env, custom_objects=custom_objects, device=device, **load_kwargs)
     return model, env, name_prefix, log_path
 
 

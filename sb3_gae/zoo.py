@@ -218,7 +218,16 @@ IMPORTED_KEYS = ("policy", "env_wrapper", "vec_env_wrapper", "callback")
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf", "delta_std")
 
 
-def _algo_class(algo: str) -> type[BaseAlgorithm]:
+def algo_class(algo: str) -> type[BaseAlgorithm]:
+    """
+    The one algorithm registry: rl-zoo3's ``ALGOS`` after :func:`register` (``gae_trpo`` added).
+
+    The CLI, the run loaders, the diagnostics, the sweep and the benchmarks all look classes up here.
+
+    :param algo: zoo algorithm name (``gae_trpo``, ``ppo``, ``trpo``, ...)
+    :return: its class
+    :raises ZooConfigError: (a ``ValueError``) for a name the zoo does not know, listing the known ones
+    """
     from rl_zoo3.utils import ALGOS
 
     register()
@@ -232,7 +241,7 @@ def algo_parameters(algo: str) -> dict[str, inspect.Parameter]:
     :param algo: zoo algorithm name
     :return: the constructor parameters of the algorithm class, by name (``self`` and ``**kwargs`` left out)
     """
-    signature = inspect.signature(_algo_class(algo).__init__)
+    signature = inspect.signature(algo_class(algo).__init__)
     return {
         name: param
         for name, param in signature.parameters.items()

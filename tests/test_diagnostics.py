@@ -530,3 +530,10 @@ def test_cli_loads_a_saved_model(tmp_path):
     assert rows[0]["estimator"] == "gae" and rows[0]["lam"] == 0.0 and rows[-1]["lam"] is None
     diag.plot_table(rows, meta, str(tmp_path / "again.png"))
     assert (tmp_path / "again.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("algo, match", [("nope", "unknown algorithm 'nope'"), ("sac", "on-policy algorithm")])
+def test_cli_algo_from_the_registry(tmp_path, algo, match):
+    argv = ["--model", str(tmp_path / "model.zip"), "--env", "CartPole-v1", "--algo", algo, "--out", str(tmp_path)]
+    with pytest.raises(ValueError, match=match):  # refused before any model file is read
+        diag.main(argv)

@@ -113,6 +113,17 @@ def test_claims_are_exclusive_and_stale_ones_detected(tmp_path):
     assert not other.stale(other.latest()["cell"])  # it beat again: alive
 
 
+@pytest.mark.parametrize("algo", ["gae_trpo_typo", "zoo:not_an_algo"])
+def test_grid_algo_from_the_registry(tmp_path, algo):
+    path = tmp_path / "g.yml"
+    path.write_text(yaml.safe_dump({"name": "x", "envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
+        {"label": "a", "algo": algo}]}))  # fmt: skip
+    with pytest.raises(ValueError, match=r"variants\[0\]\.algo: unknown algorithm .*'gae_trpo'"):
+        load_grid(path)
+    path.write_text(path.read_text().replace(algo, "random"))  # the baseline, the one name outside the registry
+    assert load_grid(path)
+
+
 def test_bad_grid_refused(tmp_path):
     path = tmp_path / "g.yml"
     path.write_text("envs: [CartPole-v1]\nn_timesteps: 64\nvariants: [{label: a, algo: gae_trpo, params: {'a b': 1}}]\n")

@@ -28,6 +28,7 @@ from sb3_gae.runs import (
 from sb3_gae.zoo import (
     ALGO_NAME,
     ZooConfigError,
+    algo_class,
     convert_gae_trpo_params,
     default_config,
     hyperparams_dir,
@@ -131,6 +132,11 @@ def test_register():
     assert HYPERPARAMS_SAMPLER[ALGO_NAME] is sample_gae_trpo_params
     assert HYPERPARAMS_CONVERTER[ALGO_NAME] is convert_gae_trpo_params
     assert "ppo" in ALGOS and "trpo" in ALGOS
+    from sb3_contrib import TRPO
+
+    assert algo_class(ALGO_NAME) is GAETRPO and algo_class("trpo") is TRPO  # the one registry's accessor
+    with pytest.raises(ValueError, match=r"unknown algorithm 'nope'.*'gae_trpo'"):
+        algo_class("nope")
 
 
 # ---------------------------------------------------------------------------------------------------------------

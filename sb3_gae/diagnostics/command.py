@@ -1,7 +1,9 @@
 """
 ``sb3-gae gradient-diagnostics`` / ``python -m sb3_gae.diagnostics``: the argument parser and the run.
 
-(Issue 18 moves the parsing into :mod:`sb3_gae.cli`; until then it lives here, and the CLI calls :func:`main`.)
+The parser stays here rather than in :mod:`sb3_gae.cli`: ``python -m sb3_gae.diagnostics`` needs it, and nothing in
+the package imports the CLI (the layering test). The CLI calls :func:`main`. The saved model's class comes from
+the one registry, :func:`sb3_gae.zoo.algo_class`.
 """
 
 from __future__ import annotations
@@ -19,8 +21,6 @@ from sb3_gae.diagnostics.estimate import DEFAULT_LAMBDAS, gradient_diagnostics
 from sb3_gae.diagnostics.report import format_table, write_diagnostics
 
 __all__ = ["build_parser", "main"]
-
-ALGOS = ("gae_trpo", "ppo", "a2c", "trpo")
 
 
 def _float_list(values: list[str]) -> list[float]:
@@ -40,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--model", metavar="PATH", help="a saved model (.zip)")
     source.add_argument("--algo-free", action="store_true", help="an untrained policy and value function (fresh GAETRPO)")
-    parser.add_argument("--algo", choices=ALGOS, default="gae_trpo", help="the saved model's class (default gae_trpo)")
+    parser.add_argument("--algo", default="gae_trpo", help="the saved model's class, a zoo algorithm name (default gae_trpo)")
     parser.add_argument("--env", required=True, help="environment id (gae_envs ids are registered)")
     parser.add_argument("--max-episode-steps", type=int, default=0, help="episode cap (0: the env's own)")
     parser.add_argument("--vecnormalize", metavar="PKL", help="VecNormalize statistics saved with the model")
@@ -69,21 +69,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _algo_class(name: str) -> type[OnPolicyAlgorithm]:
-    if name == "gae_trpo":
-        from sb3_gae import GAETRPO
-
-        return GAETRPO
-    if name == "trpo":
-        from sb3_contrib import TRPO
-
-        return TRPO
-    from stable_baselines3 import A2C, PPO
-
-    classes: dict[str, type[OnPolicyAlgorithm]] = {"ppo": PPO, "a2c": A2C}
-    return classes[name]
-
-
 def main(argv: list[str] | None = None) -> int:
     """``sb3-gae gradient-diagnostics`` / ``python -m sb3_gae.diagnostics``; returns the exit status."""
     args = build_parser().parse_args(argv)
@@ -104,7 +89,12 @@ def main(argv: list[str] | None = None) -> int:
 
         model = GAETRPO("MlpPolicy", vec_env, gamma=max(gammas) if gammas else 0.99, seed=args.seed, device=args.device)
     else:
-        model = _algo_class(args.algo).load(args.model, device=args.device)
+        from sb3_gae.zoo import algo_class
+
+        cls = algo_class(args.algo)  # the zoo's registry; an unknown name is a ValueError listing the known ones
+        if not issubclass(cls, OnPolicyAlgorithm):
+            raise ValueError(f"--algo must name an on-policy algorithm (it needs a rollout buffer), got {args.algo!r}")
+        model = cls.load(args.model, device=args.device)
     result = gradient_diagnostics(
         model,
         vec_env,

@@ -30,7 +30,7 @@ import torch as th
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.logger import configure
 
-from sb3_gae import GAETRPO
+from sb3_gae import GAETRPO, plots
 from sb3_gae.diagnostics import (
     GAEDiagnosticsCallback,
     format_table,
@@ -155,13 +155,9 @@ def summary_rows(out_dir: str, envs: list[str]) -> list[dict]:
 
 def plot_summary(rows: list[dict], path: str, gamma: float = 0.99) -> None:
     """Relative bias² and variance against λ, early vs late, one column per environment (γ = 0.99)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     envs = list(dict.fromkeys(r["env"] for r in rows))
-    fig = Figure(figsize=(5.5 * len(envs), 4.8), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(1, len(envs), squeeze=False)[0]
+    fig, grid = plots.figure(1, len(envs), size=(5.5 * len(envs), 4.8))
+    axes = grid[0]
     for ax, env in zip(axes, envs, strict=True):
         for checkpoint, style in (("early", "--"), ("late", "-")):
             sel = [r for r in rows if r["env"] == env and r["checkpoint"] == checkpoint and r["gamma"] == gamma]
@@ -184,7 +180,7 @@ def plot_summary(rows: list[dict], path: str, gamma: float = 0.99) -> None:
         ax.set_title(f"{env}, γ = {gamma:g}")
         ax.legend(fontsize=7)
     fig.suptitle("policy-gradient estimator (Eq. 17): bias² ‖mean − g_ref‖² and variance, early vs late checkpoint")
-    fig.savefig(path, dpi=110)
+    plots.save(fig, path, dpi=110)
 
 
 def write_summary(out_dir: str, envs: list[str]) -> None:

@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_gae import plots
+
 
 def load_results(out: Path, cell_ids: set[str] | None = None) -> list[dict[str, Any]]:
     """
@@ -159,10 +161,8 @@ def _label_order(label: str) -> tuple[int, float, str]:
 
 def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
     """λ variants on one colour scale (ordered by λ), everything else in dashed distinct colours."""
-    import matplotlib.pyplot as plt
-
     lams = sorted(lam for label in labels if (lam := _lambda_of(label)) is not None)
-    scale = plt.get_cmap("viridis")
+    scale = plots.colormap("viridis")
     others = iter(["black", "tab:red", "tab:orange", "tab:gray", "tab:purple", "tab:brown"])
     styles: dict[str, tuple[Any, str]] = {}
     for label in labels:
@@ -175,10 +175,6 @@ def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
 
 
 def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration", suffix: str = "") -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from sweep_grid import cells
 
     ids = {c.cell_id for c in cells(grid)}
@@ -212,7 +208,7 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
     write_curves_csv(results, out / "curves.csv")
     print(table)
     for env in sorted({r["env"] for r in results}):
-        fig, axes = plt.subplots(1, len(metrics), figsize=(6 * len(metrics), 4.5), squeeze=False)
+        fig, axes = plots.figure(1, len(metrics), size=(6 * len(metrics), 4.5), layout="tight")
         for ax, metric in zip(axes[0], metrics, strict=True):
             series = curves(results, env, metric, x)
             styles = _styles(sorted(series))
@@ -220,14 +216,11 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
                 if np.all(np.isnan(mean)):
                     continue
                 color, linestyle = styles[label]
-                ax.plot(xs, mean, label=label, color=color, linestyle=linestyle)
-                ax.fill_between(xs, mean - se, mean + se, alpha=0.15, color=color)
+                plots.curve(ax, xs, mean, se, alpha=0.15, label=label, color=color, linestyle=linestyle)
             ax.set_ylabel(f"{METRIC_LABELS.get(metric, metric)} (mean ± s.e.)")
             ax.set_xlabel({"iteration": "policy iteration", "timesteps": "timesteps", "wall_s": "wall time (s)"}[x])
-            ax.grid(alpha=0.3)
+            plots.finish_axes(ax)
         axes[0][0].legend(fontsize=7)
         fig.suptitle(f"{grid.get('name', '')}: {env}")
-        fig.tight_layout()
-        fig.savefig(out / f"curves_{re.sub(r'[^A-Za-z0-9]+', '_', env)}{suffix}.png", dpi=90)
-        plt.close(fig)
+        plots.save(fig, out / f"curves_{re.sub(r'[^A-Za-z0-9]+', '_', env)}{suffix}.png", dpi=90)
     return 0

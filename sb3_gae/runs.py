@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import yaml
 
+from sb3_gae import plots
 from sb3_gae.zoo import ZooConfigError, algo_class, algo_parameters, register
 
 if TYPE_CHECKING:
@@ -355,12 +356,7 @@ def plot_runs(
     :return: the run folders drawn
     :raises FileNotFoundError: when no run folder matches
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    from matplotlib import pyplot as plt
-    from stable_baselines3.common.monitor import LoadMonitorResultsError, load_results
-    from stable_baselines3.common.results_plotter import X_EPISODES, X_TIMESTEPS, X_WALLTIME, ts2xy, window_func
+    from stable_baselines3.common.results_plotter import X_EPISODES, X_TIMESTEPS, X_WALLTIME
 
     x_key = {"steps": X_TIMESTEPS, "episodes": X_EPISODES, "time": X_WALLTIME}[x_axis]
     x_label = {"steps": "Timesteps", "episodes": "Episodes", "time": "Walltime (hours)"}[x_axis]
@@ -368,7 +364,7 @@ def plot_runs(
     y_label = {"success": "success rate", "reward": "episodic return", "length": "episode length"}[y_axis]
 
     drawn: list[str] = []
-    fig, axes = plt.subplots(len(envs), 2, figsize=(2 * figsize[0], figsize[1] * len(envs)), squeeze=False)
+    fig, axes = plots.figure(len(envs), 2, size=(2 * figsize[0], figsize[1] * len(envs)), layout="tight")
     for row, env_id in enumerate(envs):
         train_ax, eval_ax = axes[row]
         train_ax.set_title(f"{env_id}: training {y_label}", fontsize=fontsize)
@@ -378,43 +374,53 @@ def plot_runs(
         for algo in algos:
             for run in run_folders(folder, algo, env_id):
                 label = f"{algo}/{os.path.basename(run)}"
-                try:
-                    frame = load_results(run)
-                except LoadMonitorResultsError:
-                    frame = None
-                if frame is not None and len(frame) > 0 and y_key in frame:
-                    if max_timesteps is not None:
-                        frame = frame[frame.l.cumsum() <= max_timesteps]
-                    x, _ = ts2xy(frame, x_key)
-                    y = np.asarray(frame[y_key], dtype=float)
-                    window = max(1, min(episode_window, len(x)))
-                    if len(x) > 0:
-                        x_smooth, y_smooth = window_func(x, y, window, np.mean)
-                        train_ax.plot(x_smooth, y_smooth, linewidth=2, label=label)
-                        drawn.append(run)
-                evaluations = os.path.join(run, "evaluations.npz")
-                if os.path.isfile(evaluations):
-                    with np.load(evaluations) as data:
-                        steps, results = data["timesteps"], data["results"]
-                    if max_timesteps is not None:
-                        keep = steps <= max_timesteps
-                        steps, results = steps[keep], results[keep]
-                    if len(steps) > 0:
-                        mean, std = results.mean(axis=1), results.std(axis=1)
-                        (line,) = eval_ax.plot(steps, mean, marker="o", linewidth=2, label=label)
-                        eval_ax.fill_between(steps, mean - std, mean + std, alpha=0.2, color=line.get_color())
-                        if run not in drawn:
-                            drawn.append(run)
+                trained = _draw_training(train_ax, run, label, x_key, y_key, episode_window, max_timesteps)
+                evaluated = _draw_evaluations(eval_ax, run, label, max_timesteps)
+                if trained or evaluated:
+                    drawn.append(run)
         for ax in (train_ax, eval_ax):
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize=fontsize * 0.7)
-            ax.grid(alpha=0.3)
+            plots.finish_axes(ax, legend_fontsize=fontsize * 0.7)
     if not drawn:
-        plt.close(fig)
         raise FileNotFoundError(f"no run with Monitor files or evaluations.npz under {folder} for {algos} on {envs}")
-    fig.tight_layout()
-    out_dir = os.path.dirname(os.path.abspath(output))
-    os.makedirs(out_dir, exist_ok=True)
-    fig.savefig(output)
-    plt.close(fig)
+    plots.save(fig, output)
     return drawn
+
+
+def _draw_training(
+    ax: Any, run: str, label: str, x_key: str, y_key: str, episode_window: int, max_timesteps: int | None
+) -> bool:
+    """The run's training episodes (Monitor files, SB3's ``load_results``), smoothed; :return: whether drawn"""
+    from stable_baselines3.common.monitor import LoadMonitorResultsError, load_results
+    from stable_baselines3.common.results_plotter import ts2xy, window_func
+
+    try:
+        frame = load_results(run)
+    except LoadMonitorResultsError:
+        return False
+    if len(frame) == 0 or y_key not in frame:
+        return False
+    if max_timesteps is not None:
+        frame = frame[frame.l.cumsum() <= max_timesteps]
+    x, _ = ts2xy(frame, x_key)
+    if len(x) == 0:
+        return False
+    y = np.asarray(frame[y_key], dtype=float)
+    x_smooth, y_smooth = window_func(x, y, max(1, min(episode_window, len(x))), np.mean)
+    plots.curve(ax, x_smooth, y_smooth, linewidth=2, label=label)
+    return True
+
+
+def _draw_evaluations(ax: Any, run: str, label: str, max_timesteps: int | None) -> bool:
+    """The run's ``evaluations.npz``, mean ± std over evaluation episodes; :return: whether drawn"""
+    evaluations = os.path.join(run, "evaluations.npz")
+    if not os.path.isfile(evaluations):
+        return False
+    with np.load(evaluations) as data:
+        steps, results = data["timesteps"], data["results"]
+    if max_timesteps is not None:
+        keep = steps <= max_timesteps
+        steps, results = steps[keep], results[keep]
+    if len(steps) == 0:
+        return False
+    plots.curve(ax, steps, results.mean(axis=1), results.std(axis=1), marker="o", linewidth=2, label=label)
+    return True

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_gae import plots
 from sb3_gae.diagnostics.estimate import COLUMNS, GAE, NO_VALUE_FUNCTION, GradientDiagnostics
 
 __all__ = ["format_table", "plot_diagnostics", "plot_table", "read_table", "write_diagnostics"]
@@ -78,13 +79,8 @@ def plot_table(rows: list[dict[str, Any]], metadata: dict[str, Any], path: str, 
     :param path: the PNG to write
     :param title: the figure title; default ``metadata["title"]`` if present
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     gammas = metadata["gammas"]
-    fig = Figure(figsize=(5.0 * len(gammas) + 1.0, 7.0), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(2, len(gammas), squeeze=False, sharex="col", height_ratios=[2, 1])
+    fig, axes = plots.figure(2, len(gammas), size=(5.0 * len(gammas) + 1.0, 7.0), sharex="col", height_ratios=[2, 1])
     styles = {
         "variance": ("C0", "variance"),
         "bias2_raw": ("C3", "bias² (‖mean − g_ref‖²)"),
@@ -129,7 +125,7 @@ def plot_table(rows: list[dict[str, Any]], metadata: dict[str, Any], path: str, 
         or f"policy-gradient estimator: K = {meta['n_batches']} batches of {meta['batch_size']}, "
         f"reference {meta['reference_batch_size']} samples"
     )
-    fig.savefig(path, dpi=110)
+    plots.save(fig, path, dpi=110)
 
 
 def write_diagnostics(result: GradientDiagnostics, out_dir: str, title: str | None = None) -> dict[str, str]:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -28,7 +28,11 @@ __all__ = ["colormap", "curve", "figure", "finish_axes", "save"]
 
 
 def figure(
-    rows: int, cols: int, size: tuple[float, float], layout: str = "constrained", **subplots: Any
+    rows: int,
+    cols: int,
+    size: tuple[float, float],
+    layout: Literal["constrained", "tight"] = "constrained",
+    **subplots: Any,
 ) -> tuple[Figure, np.ndarray]:
     """
     :param rows: rows of axes

@@ -76,7 +76,7 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
     """Interleaved in chunks of ``chunk`` steps (raw env, its physics, the wrapped env, physics with warm start
     on and off), so that a change of the machine's load hits every column alike."""
     wrapped = gym.make(env_id)
-    raw_env = gym.make(env_id).unwrapped
+    raw_env: Any = gym.make(env_id).unwrapped  # the MuJoCo env (model, frame_skip)
     nu = raw_env.action_space.shape[0]
     rng = np.random.default_rng(seed)
     if policy == "zero":
@@ -121,7 +121,7 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
 def profile(env_id: str, steps: int, out_dir: str) -> None:
     from pyinstrument import Profiler
 
-    env = gym.make(env_id).unwrapped
+    env: Any = gym.make(env_id).unwrapped
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1.0, 1.0, size=(steps, env.action_space.shape[0])).astype(np.float32)
     profiler = Profiler(interval=0.0001)

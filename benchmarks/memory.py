@@ -25,7 +25,8 @@ from sb3_gae import GAETRPO
 class RSSRecorder(BaseCallback):
     def __init__(self, every: int):
         super().__init__()
-        self.every, self.next, self.rows = every, every, []
+        self.every, self.next = every, every
+        self.rows: list[dict[str, float]] = []
         self.process = psutil.Process()
         self.start = time.perf_counter()
 

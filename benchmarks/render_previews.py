@@ -34,7 +34,7 @@ def render_preview(env_id: str, out_dir: Path, width: int, height: int) -> Path:
     env.reset(seed=0)
     for _ in range(10):
         env.step(np.zeros(env.action_space.shape, dtype=np.float32))
-    frame = env.render()
+    frame = np.asarray(env.render())  # rgb_array: one H x W x 3 image
     env.close()
     path = out_dir / f"{env_id}.png"
     # adaptive palette: a few tens of kB instead of a few hundred
@@ -49,11 +49,9 @@ def load_policy(model_path: str | None, vecnormalize_path: str | None, env: gym.
         return lambda obs: env.action_space.sample()
     from stable_baselines3.common.base_class import BaseAlgorithm  # optional: only needed for trained policies
 
-    try:
-        from sb3_gae import GAETRPO as Algo
-    except ImportError:  # pragma: no cover
-        from stable_baselines3 import PPO as Algo
-    model: BaseAlgorithm = Algo.load(model_path, device="cpu")
+    from sb3_gae import GAETRPO
+
+    model: BaseAlgorithm = GAETRPO.load(model_path, device="cpu")
     normalize = None
     if vecnormalize_path is not None:
         import pickle
@@ -79,7 +77,9 @@ def render_video(env_id: str, out_dir: Path, args: argparse.Namespace) -> Path:
     fps = int(env.metadata["render_fps"]) // args.every
     tag = "policy" if args.model else "random"
     path = out_dir / f"{env_id}-{tag}.mp4"
-    n_steps = round(args.seconds / env.unwrapped.dt)
+    raw: Any = env.unwrapped  # the MuJoCo env (dt)
+    n_steps = round(args.seconds / raw.dt)
+    writer: Any  # imageio's ffmpeg writer (append_data)
     with imageio.get_writer(path, fps=fps, macro_block_size=2) as writer:
         for step in range(n_steps):
             obs, _, terminated, truncated, _ = env.step(policy(obs))

@@ -108,7 +108,7 @@ def gait_policy(env_id: str, params: list[float], nq: int, gear: np.ndarray, dt:
 
 
 def behaviours(env_id: str, env: gym.Env, seed: int) -> dict[str, Policy]:
-    raw = env.unwrapped
+    raw: Any = env.unwrapped  # the MuJoCo env (model, dt)
     nq = raw.model.nq
     nu = raw.model.nu
     gear = raw.model.actuator_gear[:, 0].copy()

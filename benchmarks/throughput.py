@@ -171,7 +171,7 @@ def physics_rates(env_id: str, n_worlds: int, steps: int) -> dict[str, float]:
     import mujoco
     import mujoco.rollout
 
-    env = gym.make(env_id).unwrapped
+    env: Any = gym.make(env_id).unwrapped  # the MuJoCo env (model, data, frame_skip)
     model, frame_skip = env.model, env.frame_skip
     env.reset(seed=0)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS.value

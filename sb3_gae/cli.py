@@ -11,7 +11,11 @@ import argparse
 import os
 import sys
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+    from stable_baselines3.common.vec_env import VecEnv
 
 USAGE = """usage: sb3-gae COMMAND [options]
 
@@ -226,14 +230,8 @@ def _deterministic(args: argparse.Namespace) -> bool:
     return not (args.stochastic or (stochastic_by_default and not args.deterministic))
 
 
-def enjoy(argv: Sequence[str]) -> int:
-    """
-    ``sb3-gae enjoy``: rl-zoo3's enjoy, reading the run's saved configuration safely (see
-    :func:`sb3_gae.runs.load_trained_agent`).
-
-    :param argv: the command line after ``enjoy``
-    :return: exit status
-    """
+def _enjoy_parser() -> argparse.ArgumentParser:
+    """The options of ``sb3-gae enjoy``: those of rl-zoo3's enjoy that apply here."""
     parser = argparse.ArgumentParser(prog="sb3-gae enjoy", description="Run a trained agent and print its episode returns.")
     _add_run_options(parser)
     parser.add_argument("-n", "--n-timesteps", help="number of timesteps", default=1000, type=int)
@@ -243,43 +241,13 @@ def enjoy(argv: Sequence[str]) -> int:
     parser.add_argument("--num-threads", help="PyTorch threads (-1: default)", default=-1, type=int)
     parser.add_argument("--verbose", help="verbose mode (0: no output, 1: INFO)", default=1, type=int)
     parser.add_argument("-P", "--progress", action="store_true", default=False, help="show a progress bar")
-    args = parser.parse_args(argv)
-    problem = None if args.no_render else _no_display()
-    if problem is not None:  # before any window is made: GLFW aborts the process (SIGABRT) without a display
-        print(f"sb3-gae enjoy: {problem}", file=sys.stderr)
-        return 2
+    return parser
 
+
+def _play(model: BaseAlgorithm, env: VecEnv, args: argparse.Namespace) -> None:
+    """rl-zoo3's enjoy loop: ``args.n_timesteps`` steps, episode returns and lengths printed, the env closed."""
     import numpy as np
-    import torch as th
-    from stable_baselines3.common.utils import set_random_seed
 
-    from sb3_gae.runs import load_trained_agent
-    from sb3_gae.zoo import ZooConfigError
-
-    set_random_seed(args.seed)
-    if args.num_threads > 0:
-        th.set_num_threads(args.num_threads)
-    try:
-        model, env, _, _ = load_trained_agent(
-            args.algo,
-            args.env,
-            args.folder,
-            exp_id=args.exp_id,
-            load_best=args.load_best,
-            load_checkpoint=args.load_checkpoint,
-            load_last_checkpoint=args.load_last_checkpoint,
-            n_envs=args.n_envs,
-            seed=args.seed,
-            norm_reward=args.norm_reward,
-            env_kwargs=_parse_kv(args.env_kwargs, "--env-kwargs"),
-            render_mode=None if args.no_render else "human",
-            log_dir=args.reward_log or None,
-            device=args.device,
-            trust_config=args.trust_config,
-        )
-    except (ZooConfigError, ValueError, AssertionError) as e:
-        print(f"sb3-gae enjoy: {e}", file=sys.stderr)
-        return 2
     deterministic = _deterministic(args)
     obs = env.reset()
     state = None
@@ -314,6 +282,53 @@ def enjoy(argv: Sequence[str]) -> int:
         print(f"{len(returns)} Episodes")
         print(f"Mean reward: {np.mean(returns):.2f} +/- {np.std(returns):.2f}")
         print(f"Mean episode length: {np.mean(lengths):.2f} +/- {np.std(lengths):.2f}")
+
+
+def enjoy(argv: Sequence[str]) -> int:
+    """
+    ``sb3-gae enjoy``: rl-zoo3's enjoy, reading the run's saved configuration safely (see
+    :func:`sb3_gae.runs.load_trained_agent`).
+
+    :param argv: the command line after ``enjoy``
+    :return: exit status
+    """
+    args = _enjoy_parser().parse_args(argv)
+    problem = None if args.no_render else _no_display()
+    if problem is not None:  # before any window is made: GLFW aborts the process (SIGABRT) without a display
+        print(f"sb3-gae enjoy: {problem}", file=sys.stderr)
+        return 2
+
+    import torch as th
+    from stable_baselines3.common.utils import set_random_seed
+
+    from sb3_gae.runs import load_trained_agent
+    from sb3_gae.zoo import ZooConfigError
+
+    set_random_seed(args.seed)
+    if args.num_threads > 0:
+        th.set_num_threads(args.num_threads)
+    try:
+        model, env, _, _ = load_trained_agent(
+            args.algo,
+            args.env,
+            args.folder,
+            exp_id=args.exp_id,
+            load_best=args.load_best,
+            load_checkpoint=args.load_checkpoint,
+            load_last_checkpoint=args.load_last_checkpoint,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            norm_reward=args.norm_reward,
+            env_kwargs=_parse_kv(args.env_kwargs, "--env-kwargs"),
+            render_mode=None if args.no_render else "human",
+            log_dir=args.reward_log or None,
+            device=args.device,
+            trust_config=args.trust_config,
+        )
+    except (ZooConfigError, ValueError, AssertionError) as e:
+        print(f"sb3-gae enjoy: {e}", file=sys.stderr)
+        return 2
+    _play(model, env, args)
     return 0
 
 

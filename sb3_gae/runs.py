@@ -258,8 +258,7 @@ def load_trained_agent(
     with it (``rl_model_vecnormalize_<steps>_steps.pkl``), not with those of the end of the run.
     """
     from huggingface_sb3 import EnvironmentName
-    from rl_zoo3.exp_manager import ExperimentManager
-    from rl_zoo3.utils import create_test_env, get_model_path
+    from rl_zoo3.utils import get_model_path
 
     register()
     env_name = EnvironmentName(env_id)
@@ -280,22 +279,7 @@ def load_trained_agent(
     kwargs.update(env_kwargs or {})
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
-    checkpoint_stats = re.sub(r"rl_model_(\d+)_steps\.zip$", r"rl_model_vecnormalize_\1_steps.pkl", model_path)
-    with tempfile.TemporaryDirectory() as tmp:
-        if hyperparams.get("normalize") and checkpoint_stats != model_path and os.path.isfile(checkpoint_stats):
-            shutil.copy(checkpoint_stats, os.path.join(tmp, "vecnormalize.pkl"))  # rl-zoo3 reads that name
-            maybe_stats_path = tmp
-        env = create_test_env(
-            env_name.gym_id,
-            n_envs=n_envs,
-            stats_path=maybe_stats_path,
-            seed=seed,
-            log_dir=log_dir,
-            should_render=False,  # render_mode is set above when wanted
-            hyperparams=hyperparams,
-            env_kwargs=kwargs,
-            vec_env_cls=ExperimentManager.default_vec_env_cls,
-        )
+    env = _test_env(env_name.gym_id, model_path, hyperparams, maybe_stats_path, kwargs, n_envs, seed, log_dir)
     # rl-zoo3's enjoy does the same: schedules are not needed to act, and old pickles may not load
     custom_objects = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     load_kwargs: dict[str, Any] = {"seed": seed}
@@ -303,6 +287,38 @@ def load_trained_agent(
         load_kwargs["buffer_size"] = 1  # off-policy: no replay memory needed to act
     model = algo_class(algo).load(model_path, env=env, custom_objects=custom_objects, device=device, **load_kwargs)
     return model, env, name_prefix, log_path
+
+
+def _test_env(
+    gym_id: str,
+    model_path: str,
+    hyperparams: dict[str, Any],
+    stats_path: str | None,
+    env_kwargs: dict[str, Any],
+    n_envs: int,
+    seed: int,
+    log_dir: str | None,
+) -> VecEnv:
+    """rl-zoo3's ``create_test_env``; a checkpoint's own VecNormalize statistics replace the end-of-run ones."""
+    from rl_zoo3.exp_manager import ExperimentManager
+    from rl_zoo3.utils import create_test_env
+
+    checkpoint_stats = re.sub(r"rl_model_(\d+)_steps\.zip$", r"rl_model_vecnormalize_\1_steps.pkl", model_path)
+    with tempfile.TemporaryDirectory() as tmp:
+        if hyperparams.get("normalize") and checkpoint_stats != model_path and os.path.isfile(checkpoint_stats):
+            shutil.copy(checkpoint_stats, os.path.join(tmp, "vecnormalize.pkl"))  # rl-zoo3 reads that name
+            stats_path = tmp
+        return create_test_env(
+            gym_id,
+            n_envs=n_envs,
+            stats_path=stats_path,
+            seed=seed,
+            log_dir=log_dir,
+            should_render=False,  # render_mode is set in env_kwargs when wanted
+            hyperparams=hyperparams,
+            env_kwargs=env_kwargs,
+            vec_env_cls=ExperimentManager.default_vec_env_cls,
+        )
 
 
 # --------------------------------------------------------------------------------------------------------------

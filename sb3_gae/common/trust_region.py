@@ -252,38 +252,14 @@ def trust_region_step(
     :return: what happened; on rejection the parameters are bit-identical to the input
     """
     cg = conjugate_gradient(matvec, gradient, max_iter=cg_max_steps)
-    zero_gradient = not bool(th.any(gradient != 0))
-
-    def rejected(reason: str, steps: int = 0, quad: float = float("nan")) -> TrustRegionResult:
-        return TrustRegionResult(
-            accepted=False,
-            reason=reason,
-            objective_before=objective_before,
-            objective_after=objective_before,
-            constraint=0.0,
-            line_search_steps=steps,
-            step_fraction=0.0,
-            cg_residual=cg.residual_norm,
-            cg_iterations=cg.iterations,
-            quadratic_constraint=quad,
-        )
-
-    if zero_gradient:
-        return rejected("zero_gradient")
+    if not bool(th.any(gradient != 0)):
+        return _result(False, "zero_gradient", objective_before, cg)
     if not cg.positive_curvature:
-        return rejected("non_positive_curvature")
+        return _result(False, "non_positive_curvature", objective_before, cg)
     direction = cg.x
-    if not bool(th.isfinite(direction).all()):
-        return rejected("non_finite")
-    s_h_s = float(th.dot(direction, matvec(direction)))
-    if s_h_s != s_h_s or s_h_s in (float("inf"), float("-inf")):
-        return rejected("non_finite")
-    if s_h_s <= 0.0:
-        return rejected("non_positive_curvature")
-    beta = (2.0 * max_constraint / s_h_s) ** 0.5
-    if objective_curvature_scale is not None:
-        # maximiser of g.(a s) - scale/2 a² sᵀHs along s
-        beta = min(beta, float(th.dot(gradient, direction)) / (objective_curvature_scale * s_h_s))
+    problem, beta, s_h_s = _step_length(direction, gradient, matvec, max_constraint, objective_curvature_scale)
+    if problem is not None:
+        return _result(False, problem, objective_before, cg)
     quad = 0.5 * beta**2 * s_h_s
     reason, steps, fraction, objective, constraint, detail = _line_search(
         parameters,
@@ -296,17 +272,59 @@ def trust_region_step(
         line_search_max_iter,
     )
     if reason != "accepted":
-        result = rejected(reason, steps=steps, quad=quad)
+        result = _result(False, reason, objective_before, cg, steps=steps, quad=quad)
         result.detail = detail
         return result
+    return _result(True, reason, objective_before, cg, steps, quad, objective, constraint, fraction)
+
+
+def _step_length(
+    direction: th.Tensor,
+    gradient: th.Tensor,
+    matvec: Callable[[th.Tensor], th.Tensor],
+    max_constraint: float,
+    objective_curvature_scale: float | None,
+) -> tuple[str | None, float, float]:
+    """
+    The full step's length along the CG direction (see :func:`trust_region_step`).
+
+    :return: (why there is no step, or None; beta; sᵀHs)
+    """
+    nan = float("nan")
+    if not bool(th.isfinite(direction).all()):
+        return "non_finite", nan, nan
+    s_h_s = float(th.dot(direction, matvec(direction)))
+    if s_h_s != s_h_s or s_h_s in (float("inf"), float("-inf")):
+        return "non_finite", nan, nan
+    if s_h_s <= 0.0:
+        return "non_positive_curvature", nan, nan
+    beta = (2.0 * max_constraint / s_h_s) ** 0.5
+    if objective_curvature_scale is not None:
+        # maximiser of g.(a s) - scale/2 a² sᵀHs along s
+        beta = min(beta, float(th.dot(gradient, direction)) / (objective_curvature_scale * s_h_s))
+    return None, beta, s_h_s
+
+
+def _result(
+    accepted: bool,
+    reason: str,
+    objective_before: float,
+    cg: CGResult,
+    steps: int = 0,
+    quad: float = float("nan"),
+    objective_after: float | None = None,
+    constraint: float = 0.0,
+    step_fraction: float = 0.0,
+) -> TrustRegionResult:
+    """A :class:`TrustRegionResult`; a rejected step keeps ``objective_before`` and reports no move."""
     return TrustRegionResult(
-        accepted=True,
-        reason="accepted",
+        accepted=accepted,
+        reason=reason,
         objective_before=objective_before,
-        objective_after=objective,
+        objective_after=objective_before if objective_after is None else objective_after,
         constraint=constraint,
         line_search_steps=steps,
-        step_fraction=fraction,
+        step_fraction=step_fraction,
         cg_residual=cg.residual_norm,
         cg_iterations=cg.iterations,
         quadratic_constraint=quad,

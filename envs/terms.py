@@ -254,21 +254,7 @@ def compute_step(
         out._allocate(substeps, layout)
     if out._coefs is not coefs:
         out._set_coefficients(coefs, substeps)
-    picked, squares, folded, sums = out._picked, out._squares, out._folded, out._sums
-    assert picked is not None
-
-    # per substep: v_x, F (3), τ (nu) -> v_x, ‖τ‖², e² = max(0, ‖F‖ − m g)²
-    np.matmul(sensordata, layout.pick, out=picked)
-    np.square(picked[:, :, 1:], out=squares)
-    np.matmul(squares, layout.fold, out=folded[:, :, 1:])  # ‖τ‖², ‖F‖²
-    force = folded[:, :, 2]
-    np.sqrt(force, out=force)
-    force -= layout.weight
-    np.maximum(force, 0.0, out=force)
-    np.square(force, out=force)
-    folded[:, :, 0] = picked[:, :, 0]
-    np.add.reduce(folded, axis=1, out=sums)
-
+    sums = _substep_sums(layout, sensordata, out)
     np.multiply(sums, out._per_step, out=out._terms[:, :3])  # forward, ctrl, impact
     np.multiply(sums[:, 0], 1.0 / substeps, out=out.x_velocity)
 
@@ -293,6 +279,24 @@ def compute_step(
     # the exact float sum of the four terms, left to right (tests check it with ==)
     np.add.reduce(out._terms, axis=1, out=out.reward)
     return out
+
+
+def _substep_sums(layout: SensorLayout, sensordata: NDArray[np.float64], out: StepTerms) -> NDArray[np.float64]:
+    """Per world, the sums over the substeps of v_x, ‖τ‖² and e² = max(0, ‖F‖ − m g)², in ``out``'s buffers."""
+    picked, squares, folded, sums = out._picked, out._squares, out._folded, out._sums
+    assert picked is not None
+    # per substep: v_x, F (3), τ (nu) -> v_x, ‖τ‖², e²
+    np.matmul(sensordata, layout.pick, out=picked)
+    np.square(picked[:, :, 1:], out=squares)
+    np.matmul(squares, layout.fold, out=folded[:, :, 1:])  # ‖τ‖², ‖F‖²
+    force = folded[:, :, 2]
+    np.sqrt(force, out=force)
+    force -= layout.weight
+    np.maximum(force, 0.0, out=force)
+    np.square(force, out=force)
+    folded[:, :, 0] = picked[:, :, 0]
+    np.add.reduce(folded, axis=1, out=sums)
+    return sums
 
 
 def sample_reset_state(

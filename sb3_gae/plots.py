@@ -20,9 +20,9 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from matplotlib.axes import Axes
-    from matplotlib.figure import Figure
+if TYPE_CHECKING:  # written in full in the annotations, so the API page names matplotlib's classes
+    import matplotlib.axes
+    import matplotlib.figure
 
 __all__ = ["colormap", "curve", "figure", "finish_axes", "save"]
 
@@ -33,7 +33,7 @@ def figure(
     size: tuple[float, float],
     layout: Literal["constrained", "tight"] = "constrained",
     **subplots: Any,
-) -> tuple[Figure, np.ndarray]:
+) -> tuple[matplotlib.figure.Figure, np.ndarray]:
     """
     :param rows: rows of axes
     :param cols: columns of axes
@@ -59,7 +59,7 @@ def colormap(name: str) -> Any:
 
 
 def curve(
-    ax: Axes,
+    ax: matplotlib.axes.Axes,
     x: Sequence[float] | np.ndarray,
     mean: Sequence[float] | np.ndarray,
     spread: Sequence[float] | np.ndarray | None = None,
@@ -88,7 +88,7 @@ def curve(
     return color
 
 
-def finish_axes(ax: Axes, legend_fontsize: float | None = None, grid: bool = True) -> None:
+def finish_axes(ax: matplotlib.axes.Axes, legend_fontsize: float | None = None, grid: bool = True) -> None:
     """Light grid and, when something is labelled, the legend."""
     if grid:
         ax.grid(alpha=0.3)
@@ -96,7 +96,7 @@ def finish_axes(ax: Axes, legend_fontsize: float | None = None, grid: bool = Tru
         ax.legend(fontsize=legend_fontsize)
 
 
-def save(fig: Figure, path: str | os.PathLike[str], dpi: float | str = "figure") -> str:
+def save(fig: matplotlib.figure.Figure, path: str | os.PathLike[str], dpi: float | str = "figure") -> str:
     """
     Write the figure (format from the file name's suffix), creating its folder.
 

@@ -176,8 +176,17 @@ def _store(url: str, grid: dict[str, Any], args: argparse.Namespace) -> CellStor
     return CellStore(url, name, heartbeat_s=args.heartbeat, stale_s=args.stale)
 
 
+#: the signal that stopped this process, once one has (see :func:`_terminate`)
+_stopped_by: int | None = None
+
+
 def _terminate(signum: int, _frame: Any) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
+    """SIGTERM: stop like Ctrl-C. The interrupt can land inside a library's cleanup (Optuna's journal lock),
+    which may then raise its own error instead; :func:`main` reads the flag, not the exception's type."""
+    global _stopped_by
+    if _stopped_by is None:
+        _stopped_by = signum
+        raise KeyboardInterrupt(f"signal {signum}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -216,9 +225,13 @@ def main(argv: list[str] | None = None) -> int:
             return work(grid, out, _store(args.storage, grid, args), args.retry_failed)
         return run_local(args.grid, grid, out, args)
     except KeyboardInterrupt:
-        ids = {c.cell_id for c in cells(grid)}
-        print(f"interrupted: {len(finished(out) & ids)}/{len(ids)} done; run the same command again to go on")
-        return 130
+        pass
+    except Exception:
+        if _stopped_by is None:
+            raise  # a real error, not the aftermath of SIGTERM
+    ids = {c.cell_id for c in cells(grid)}
+    print(f"interrupted: {len(finished(out) & ids)}/{len(ids)} done; run the same command again to go on")
+    return 130
 
 
 if __name__ == "__main__":

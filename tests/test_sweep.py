@@ -223,3 +223,28 @@ def test_killed_sweep_resumes_without_repeating(tmp_path):
     counts = started(out)
     assert all(counts[name.removesuffix(".json")] == 1 for name in first)  # and never started again
     assert all(json.loads(text)["curve"][-1]["timesteps"] == 256 for text in final.values())
+
+
+def test_sigterm_landing_in_a_library_cleanup_still_says_k_of_n(tmp_path, monkeypatch, capsys):
+    """SIGTERM can interrupt Optuna's journal lock mid-release, which then raises FileNotFoundError instead of
+    the KeyboardInterrupt: the sweep must still report k/N and exit 130 (seen once in CI-like runs)."""
+    import signal
+
+    import sweep
+
+    def interrupted_work(*_args, **_kwargs):
+        try:
+            sweep._terminate(signal.SIGTERM, None)
+        except KeyboardInterrupt:
+            raise FileNotFoundError("lock file already gone") from None
+
+    monkeypatch.setattr(sweep, "_stopped_by", None)
+    monkeypatch.setattr(sweep, "run_local", interrupted_work)
+    grid = write_grid(tmp_path / "grid.yml", steps=256)
+    assert sweep.main(["run", str(grid), "--out", str(tmp_path / "out")]) == 130
+    assert "interrupted: 0/4 done" in capsys.readouterr().out
+    # without a stop signal the same error is a real one and propagates
+    monkeypatch.setattr(sweep, "run_local", lambda *a, **k: (_ for _ in ()).throw(FileNotFoundError("real")))
+    monkeypatch.setattr(sweep, "_stopped_by", None)
+    with pytest.raises(FileNotFoundError):
+        sweep.main(["run", str(grid), "--out", str(tmp_path / "out2")])

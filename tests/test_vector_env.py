@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize, sync_envs_normalization
 
 import gae_envs
 from gae_envs.vector import INFO_KEYS, GaeVectorEnv, available_cores
@@ -342,7 +342,8 @@ def test_zoo_hook_picks_the_batched_path(tmp_path: Any) -> None:
     assert (tmp_path / "0.monitor.csv").exists()
     one = make_vec_env("GaeHumanoid-v0", n_envs=1, vec_env_cls=zoo_vec_env)  # type: ignore[arg-type]
     other = make_vec_env("CartPole-v1", n_envs=2, vec_env_cls=zoo_vec_env)  # type: ignore[arg-type]
-    assert isinstance(one, DummyVecEnv) and isinstance(other, DummyVecEnv) and other.num_envs == 2
+    assert isinstance(one, VecMonitor) and isinstance(one.venv, DummyVecEnv) and isinstance(other, DummyVecEnv)
+    assert other.num_envs == 2
     before = ExperimentManager.default_vec_env_cls
     with batched_zoo_envs():
         assert ExperimentManager.default_vec_env_cls is zoo_vec_env
@@ -351,6 +352,22 @@ def test_zoo_hook_picks_the_batched_path(tmp_path: Any) -> None:
     assert ExperimentManager.default_vec_env_cls is before  # restored
     with batched_zoo_envs(enabled=False):
         assert ExperimentManager.default_vec_env_cls is before
+
+
+def test_zoo_eval_env_takes_the_batched_env_normalization() -> None:
+    # rl-zoo3's EvalCallback copies the training env's VecNormalize statistics to its one-env evaluation env
+    # with sync_envs_normalization, which needs the same wrapper stack under both (it failed on an assert)
+    train = VecNormalize(make_vec_env("GaeHumanoid-v0", n_envs=3, seed=0, vec_env_cls=zoo_vec_env))  # type: ignore[arg-type]
+    evaluation = VecNormalize(make_vec_env("GaeHumanoid-v0", n_envs=1, seed=1, vec_env_cls=zoo_vec_env), training=False)  # type: ignore[arg-type]
+    train.reset()
+    for _ in range(5):
+        train.step(np.stack([train.action_space.sample() for _ in range(3)]))
+    sync_envs_normalization(train, evaluation)
+    assert evaluation.obs_rms.count == train.obs_rms.count == pytest.approx(18, abs=1e-3)  # 3 resets + 15 steps
+    np.testing.assert_array_equal(evaluation.obs_rms.mean, train.obs_rms.mean)
+    assert evaluation.obs_rms is not train.obs_rms
+    train.close()
+    evaluation.close()
 
 
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])

@@ -25,6 +25,7 @@ algorithm::
 from __future__ import annotations
 
 import contextlib
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
@@ -203,7 +204,9 @@ def zoo_vec_env(env_fns: list[Callable[[], gym.Env]], **vec_env_kwargs: Any) -> 
     """
     rl-zoo3's ``ExperimentManager.default_vec_env_cls`` hook: the batched :class:`GaeSB3VecEnv` (under a
     ``VecMonitor`` writing the zoo's monitor file) for ``GaeHumanoid-v0``/``GaeTARS-v0`` with more than one env
-    and no env wrapper; ``DummyVecEnv`` otherwise (every other env, ``n_envs: 1``, an ``env_wrapper``).
+    and no env wrapper; ``DummyVecEnv`` otherwise (every other env, an ``env_wrapper``), under a ``VecMonitor``
+    for one robot (``n_envs: 1``, rl-zoo3's evaluation env): the wrapper stack of the batched envs, which
+    ``sync_envs_normalization`` needs to copy VecNormalize statistics from a batched training env to it.
 
     rl-zoo3's ``make_vec_env`` calls this with its env factories; the first one is called to read the env's id,
     keyword arguments, time limit and monitor file (and is reused by ``DummyVecEnv`` when the batch does not apply).
@@ -214,15 +217,22 @@ def zoo_vec_env(env_fns: list[Callable[[], gym.Env]], **vec_env_kwargs: Any) -> 
     """
     first = env_fns[0]()
     spec = first.unwrapped.spec
-    batched = (
-        len(env_fns) > 1
-        and spec is not None
+    robot = (
+        spec is not None
         and spec.id in ENV_IDS
         and isinstance(first, Monitor)
         and isinstance(first.env, gym.wrappers.TimeLimit)  # nothing between Monitor and gym.make's wrappers
     )
+    batched = robot and len(env_fns) > 1
     if not batched:
-        return DummyVecEnv([lambda: first, *env_fns[1:]], **vec_env_kwargs)
+        venv = DummyVecEnv([lambda: first, *env_fns[1:]], **vec_env_kwargs)
+        if robot:
+            # one robot (rl-zoo3's evaluation env): the batched training env's wrapper stack, so that
+            # sync_envs_normalization can walk both under VecNormalize; the Monitor inside writes the file
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=".*already wrapped with a `Monitor`")
+                return VecMonitor(venv)
+        return venv
     assert spec is not None and isinstance(first, Monitor)
     writer = first.results_writer
     filename = None if writer is None else writer.file_handler.name

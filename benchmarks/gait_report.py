@@ -1,0 +1,164 @@
+"""Evidence of a learned gait (issue 13 item 4): learning curves, a deterministic evaluation, a strip and a GIF.
+
+    MUJOCO_GL=egl python benchmarks/gait_report.py benchmarks/results/gait/GaeHumanoid-v0
+    MUJOCO_GL=egl python benchmarks/gait_report.py logs/gae_trpo/GaeHumanoid-v0_1 --episodes 5 --out /tmp/rep
+
+The folder is a run folder of ``sb3-gae train`` (``curve.jsonl``, ``<env>/command.txt``, the final model
+``<env>.zip`` or the newest checkpoint ``rl_model_<steps>_steps.zip`` with its VecNormalize statistics) or a
+results folder ``benchmarks/results/gait/<env id>/`` (``curve.jsonl``, ``model.zip``, ``vecnormalize.pkl``,
+``command.txt``). The env id is read from ``command.txt``. Written to ``--out`` (default: the folder itself):
+
+- ``curves.png``: return, episode length and forward speed (the ``x_velocity`` info) of the training
+  episodes per iteration, against steps (top row) and wall time (bottom row), drawn with
+  ``sweep_report.curves`` (the sweeps' plotting path);
+- ``eval.json``: ``--episodes`` deterministic episodes (observations normalized with the run's statistics,
+  frozen): length, return, mean forward speed of each, and their means;
+- ``strip.png``: ``--frames`` frames of the first evaluation episode side by side; ``gait.gif``: the same
+  episode, every ``--every``-th step (at most ``--gif-seconds`` of simulated time), through the tracking camera.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym
+import numpy as np
+
+import gae_envs  # noqa: F401  (registers the robots)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from render_previews import load_policy  # noqa: E402
+from sweep_report import METRIC_LABELS, curves  # noqa: E402
+
+PANELS = [("return_mean", "return"), ("length_mean", "episode length"), ("x_velocity_mean", METRIC_LABELS["x_velocity_mean"])]
+
+
+def find_files(folder: Path) -> dict[str, Any]:
+    """The env id, curve, model and VecNormalize statistics of a run folder or a results folder."""
+    commands = [folder / "command.txt", *sorted(folder.glob("*/command.txt"))]
+    command = next((p for p in commands if p.exists()), None)
+    if command is None:
+        raise FileNotFoundError(f"no command.txt in {folder} or its subfolders")
+    match = re.search(r"--env\s+(\S+)", command.read_text())
+    if match is None:
+        raise ValueError(f"{command} names no --env")
+    env_id = match.group(1)
+    if (folder / "model.zip").exists():
+        model, stats = folder / "model.zip", folder / "vecnormalize.pkl"
+    elif (folder / f"{env_id}.zip").exists():
+        model, stats = folder / f"{env_id}.zip", folder / env_id / "vecnormalize.pkl"
+    else:
+        checkpoints = sorted(folder.glob("rl_model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[2]))
+        if not checkpoints:
+            raise FileNotFoundError(f"no model.zip, {env_id}.zip or checkpoint in {folder}")
+        model = checkpoints[-1]
+        stats = folder / f"rl_model_vecnormalize_{model.stem.split('_')[2]}_steps.pkl"
+    return {
+        "env": env_id,
+        "curve": folder / "curve.jsonl",
+        "model": model,
+        "vecnormalize": stats if stats.exists() else None,
+        "command": command.read_text().strip(),
+    }
+
+
+def plot_curves(curve_path: Path, env_id: str, output: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [json.loads(line) for line in curve_path.read_text().splitlines() if line.strip()]
+    run = {"env": env_id, "label": "run", "seed": 0, "curve": rows}
+    fig, axes = plt.subplots(2, len(PANELS), figsize=(5 * len(PANELS), 7), squeeze=False)
+    for row, (x, x_label) in enumerate([("timesteps", "timesteps"), ("wall_s", "wall time (s)")]):
+        for ax, (key, label) in zip(axes[row], PANELS, strict=True):
+            xs, mean, _ = curves([run], env_id, key, x)["run"]
+            ax.plot(xs, mean, linewidth=1)
+            ax.set_xlabel(x_label)
+            ax.set_ylabel(f"{label} (training episodes)")
+            ax.grid(alpha=0.3)
+    fig.suptitle(f"{env_id}: {rows[-1]['timesteps']} steps, {rows[-1]['wall_s']:.0f} s")
+    fig.tight_layout()
+    fig.savefig(output, dpi=80)
+    plt.close(fig)
+
+
+def run_episode(env: gym.Env, policy: Any, seed: int, every: int = 0) -> tuple[dict[str, float], list[np.ndarray]]:
+    """One deterministic episode: its length, return and mean ``x_velocity``; every ``every``-th frame."""
+    obs, _ = env.reset(seed=seed)
+    frames, speeds, total, steps, done = [], [], 0.0, 0, False
+    while not done:
+        if every and steps % every == 0:
+            frames.append(env.render())
+        obs, reward, terminated, truncated, info = env.step(policy(obs))
+        speeds.append(float(info["x_velocity"]))
+        total += float(reward)
+        steps += 1
+        done = terminated or truncated
+    return {"length": steps, "return": total, "forward_speed": float(np.mean(speeds))}, frames
+
+
+def evaluate(files: dict[str, Any], episodes: int, every: int, width: int, height: int) -> tuple[dict, list]:
+    env = gym.make(files["env"], render_mode="rgb_array", width=width, height=height)
+    stats = str(files["vecnormalize"]) if files["vecnormalize"] else None
+    policy = load_policy(str(files["model"]), stats, env)  # the statistics are only read: frozen
+    results, frames = [], []
+    for episode in range(episodes):
+        result, shot = run_episode(env, policy, seed=1000 + episode, every=every if episode == 0 else 0)
+        results.append(result)
+        frames = frames or shot
+    env.close()
+    summary = {key: float(np.mean([r[key] for r in results])) for key in ("length", "return", "forward_speed")}
+    return {"episodes": results, "mean": summary, "model": str(files["model"]), "vecnormalize": stats}, frames
+
+
+def write_media(frames: list[np.ndarray], n_strip: int, fps: float, out: Path, max_frames: int) -> None:
+    import imageio.v2 as imageio
+    from PIL import Image
+
+    picks = np.linspace(0, len(frames) - 1, min(n_strip, len(frames))).round().astype(int)
+    strip = Image.fromarray(np.concatenate([frames[i] for i in picks], axis=1))
+    strip.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
+        out / "strip.png", optimize=True
+    )
+    imageio.mimsave(out / "gait.gif", frames[:max_frames], duration=1000 / fps, loop=0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path, help="run folder or benchmarks/results/gait/<env id>")
+    parser.add_argument("--out", type=Path, help="output folder (default: the folder)")
+    parser.add_argument("--episodes", type=int, default=5, help="deterministic evaluation episodes")
+    parser.add_argument("--frames", type=int, default=8, help="frames in the strip")
+    parser.add_argument("--every", type=int, default=5, help="film every n-th step (100 steps/s)")
+    parser.add_argument("--gif-seconds", type=float, default=6.0, help="simulated seconds in the GIF at most")
+    parser.add_argument("--width", type=int, default=240)
+    parser.add_argument("--height", type=int, default=180)
+    args = parser.parse_args(argv)
+    if args.episodes < 1 or args.every < 1 or args.frames < 1:
+        parser.error("--episodes, --every and --frames must be >= 1")
+
+    files = find_files(args.folder)
+    out = args.out or args.folder
+    out.mkdir(parents=True, exist_ok=True)
+    plot_curves(files["curve"], files["env"], out / "curves.png")
+    evaluation, frames = evaluate(files, args.episodes, args.every, args.width, args.height)
+    evaluation["command"] = files["command"]
+    (out / "eval.json").write_text(json.dumps(evaluation, indent=1) + "\n")
+    dt = gym.make(files["env"]).unwrapped.dt
+    write_media(frames, args.frames, 1 / (dt * args.every), out, max_frames=round(args.gif_seconds / (dt * args.every)))
+    print(json.dumps(evaluation["mean"]))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

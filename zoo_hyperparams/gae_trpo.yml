@@ -34,15 +34,22 @@ CartPole-v1:
   n_timesteps: !!float 1e5
   gae_lambda: 0.96         # Paper Fig. 3: fastest for λ in [0.92, 0.98]
 
-# The paper's 3D robots. The paper's text gives no batch size or budget; sb3-gae's choice here is 200
-# iterations of 10 000 steps (4 envs × 2500) = 2e6 steps. No observation normalization: the paper
-# mentions none.
+# The paper's 3D robots (issue 13 item 2). Paper: λ = 0.98 (Fig. 4/5), γ = 0.99, two hidden layers of 50
+# ReLU units, no shared parameters (the defaults above). The rest is sb3-gae's choice, from humanoid pilots
+# of 2M steps (benchmarks/results/gait/README.md; seed 0, 2 shared cores): batches of 16 384 steps (32
+# batched envs × 512 steps), observation normalization (VecNormalize; rewards not normalized: the alive
+# bonus sets their scale), initial log-std −0.5 (action std 0.61 instead of 1), δ = 0.01 and ε = 0.05
+# unchanged (not piloted). Against 16 envs × 1024, log-std 0, δ = 0.02 it reached the same episode
+# length per step (≈ 215 steps at 1.8M) sooner in wall time. Budget: 1e7 steps (issue 13's ceiling); not
+# shown to reach the issue's targets (≥ 800 steps; see the results README for how far one seed got).
 GaeHumanoid-v0: &paper-robot
   <<: *gae-defaults
-  n_envs: 4
-  n_steps: 2500
-  n_timesteps: !!float 2e6
+  n_envs: 32               # sb3-gae: batched on mujoco.rollout (docs/vector_envs.md)
+  n_steps: 512             # sb3-gae: 16 384 steps per iteration
+  n_timesteps: !!float 1e7
   gae_lambda: 0.98         # Paper Fig. 4: λ = 0.98 learned fastest and produced the best final policy
+  normalize: "{'norm_obs': True, 'norm_reward': False}"   # sb3-gae (the paper mentions none)
+  policy_kwargs: "dict(log_std_init=-0.5)"                # sb3-gae; merged into the paper's net
 
 GaeTARS-v0:
   <<: *paper-robot

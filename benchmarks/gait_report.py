@@ -35,8 +35,8 @@ import numpy as np
 import gae_envs  # noqa: F401  (registers the robots)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from render_previews import load_policy  # noqa: E402
-from sweep_report import METRIC_LABELS, curves  # noqa: E402
+from render_previews import load_policy
+from sweep_report import METRIC_LABELS, curves
 
 PANELS = [("return_mean", "return"), ("length_mean", "episode length"), ("x_velocity_mean", METRIC_LABELS["x_velocity_mean"])]
 

@@ -225,14 +225,14 @@ def zoo_vec_env(env_fns: list[Callable[[], gym.Env]], **vec_env_kwargs: Any) -> 
     )
     batched = robot and len(env_fns) > 1
     if not batched:
-        venv = DummyVecEnv([lambda: first, *env_fns[1:]], **vec_env_kwargs)
+        dummy = DummyVecEnv([lambda: first, *env_fns[1:]], **vec_env_kwargs)
         if robot:
             # one robot (rl-zoo3's evaluation env): the batched training env's wrapper stack, so that
             # sync_envs_normalization can walk both under VecNormalize; the Monitor inside writes the file
             with warnings.catch_warnings():
                 warnings.filterwarnings("ignore", message=".*already wrapped with a `Monitor`")
-                return VecMonitor(venv)
-        return venv
+                return VecMonitor(dummy)
+        return dummy
     assert spec is not None and isinstance(first, Monitor)
     writer = first.results_writer
     filename = None if writer is None else writer.file_handler.name

@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=5, help="deterministic evaluation episodes")
     parser.add_argument("--frames", type=int, default=8, help="frames in the strip")
     parser.add_argument("--every", type=int, default=5, help="film every n-th step (100 steps/s)")
-    parser.add_argument("--gif-seconds", type=float, default=6.0, help="simulated seconds in the GIF at most")
+    parser.add_argument("--gif-seconds", type=float, default=5.0, help="simulated seconds in the GIF at most")
     parser.add_argument("--width", type=int, default=240)
     parser.add_argument("--height", type=int, default=180)
     args = parser.parse_args(argv)

@@ -212,3 +212,22 @@ def test_killed_sweep_resumes_without_repeating(tmp_path):
     counts = started(out)
     assert all(counts[name.removesuffix(".json")] == 1 for name in first)  # and never started again
     assert all(json.loads(text)["curve"][-1]["timesteps"] == 256 for text in final.values())
+
+
+GAIT_GRIDS = [("fig4_humanoid_gait.yml", "GaeHumanoid-v0"), ("fig5_tars_gait.yml", "GaeTARS-v0")]
+
+
+@pytest.mark.parametrize(("grid_file", "env"), GAIT_GRIDS)
+def test_gait_grids_are_the_zoo_entry_plus_lambda(grid_file, env):
+    from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
+
+    grid = load_grid(os.path.join(os.path.dirname(SWEEP), "grids", grid_file))
+    planned = cells(grid)
+    assert sorted((c.seed, c.params["gae_lambda"]) for c in planned) == [
+        (seed, lam) for seed in range(3) for lam in (0.0, 0.96, 0.98, 1.0)
+    ]
+    zoo = dict(load_hyperparams_file(hyperparams_dir() / "gae_trpo.yml")[env])
+    for cell in planned:
+        assert cell.env == env and cell.algo == "zoo:gae_trpo" and cell.n_timesteps == zoo["n_timesteps"]
+        assert zoo_entry(cell) == {**zoo, "n_timesteps": cell.n_timesteps, "gae_lambda": cell.params["gae_lambda"]}
+    assert len({c.cell_id for c in planned}) == 12

@@ -40,9 +40,10 @@ CartPole-v1:
 # batched envs × 512 steps), observation normalization (VecNormalize; rewards not normalized: the alive
 # bonus sets their scale), initial log-std −0.5 (action std 0.61 instead of 1), δ = 0.01 and ε = 0.05
 # unchanged (not piloted). Against 16 envs × 1024, log-std 0, δ = 0.02 it reached the same episode
-# length per step (≈ 215 steps at 1.8M) sooner in wall time. Budget: 1e7 steps (issue 13's ceiling). It
-# does not reach issue 13's targets yet: seed 0 at 1e7 steps, deterministic, 10 episodes: humanoid 268 steps
-# at 1.52 m/s (a fast fall forward; target ≥ 800 steps at ≥ 1.0 m/s), TARS 648 steps at 0.94 m/s (≥ 800 at ≥ 0.8).
+# length per step (≈ 215 steps at 1.8M) sooner in wall time. Budget: 1e7 steps (issue 13's ceiling).
+# Measured at 1e7 steps, deterministic, 10 episodes (target: ≥ 800 steps at ≥ 1.0 m/s humanoid, ≥ 0.8 m/s
+# TARS): humanoid seed 1 1000 steps at 2.03 m/s (met), seed 0 268 steps at 1.52 m/s (a fast fall forward);
+# TARS seed 0 648 steps at 0.94 m/s, seed 1 578 at 0.89 (length short). Seed 2 not run.
 GaeHumanoid-v0: &paper-robot
   <<: *gae-defaults
   n_envs: 32               # sb3-gae: batched on mujoco.rollout (docs/vector_envs.md)

@@ -114,6 +114,7 @@ class ResumableCheckpoint(CheckpointCallback):
             "wall_s": self.wall_offset + time.perf_counter() - self.start,
             "tensorboard_dir": _tensorboard_dir(self.model.logger),
             "vecnormalize": vec_normalize is not None,
+            "time": time.time(),  # the Monitor files' clock: their rows up to here are the checkpoint's episodes
         }
         _atomic_write(self._checkpoint_path(extension="json"), json.dumps(meta))
         self.last_saved = steps
@@ -222,22 +223,30 @@ def _cut_curve(path: Path, steps: int) -> None:
         _atomic_write(path, "".join(json.dumps(row) + "\n" for row in rows))
 
 
-def _cut_monitors(run_dir: Path, steps_per_env: int) -> float | None:
-    """Keep the episodes each env finished by the checkpoint; :return: the files' ``t_start`` (None: no file)"""
+def _cut_monitors(run_dir: Path, checkpoint: dict[str, Any], steps: int) -> float | None:
+    """
+    Keep the episodes that had ended when the checkpoint was taken: the rows whose wall time (``t_start + t``,
+    the Monitor's clock) is not after the checkpoint's ``time``. A checkpoint written before that key existed
+    falls back on the steps: each file keeps episodes up to its share of ``steps`` (one file per env, or one
+    VecMonitor file for all of them).
+
+    :return: the files' ``t_start`` (None: no file)
+    """
+    files = [m for m in sorted(run_dir.glob(f"*{Monitor.EXT}")) if len(m.read_text().splitlines()) >= 2]
     t_start = None
-    for monitor in sorted(run_dir.glob(f"*{Monitor.EXT}")):
+    for monitor in files:
         lines = monitor.read_text().splitlines(keepends=True)
-        if len(lines) < 2:
-            continue
-        header = json.loads(lines[0][1:])
-        t_start = float(header["t_start"])
+        t_start = float(json.loads(lines[0][1:])["t_start"])
         keep, total = lines[:2], 0
         for row in csv.DictReader(lines[1:]):
             line = lines[len(keep)]
             if not line.endswith("\n"):  # a last row cut short by the kill
                 break
             total += int(row["l"])
-            if total > steps_per_env:
+            if "time" in checkpoint:
+                if t_start + float(row["t"]) > float(checkpoint["time"]):
+                    break
+            elif total > steps // len(files):
                 break
             keep.append(line)
         _atomic_write(monitor, "".join(keep))
@@ -340,7 +349,7 @@ class ResumableExperimentManager(ExperimentManager):
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         if self.resume_from is None or eval_env or no_log:
             return super().create_envs(n_envs, eval_env, no_log)
-        t_start = _cut_monitors(Path(self.save_path), self.resume_from[0] // n_envs)
+        t_start = _cut_monitors(Path(self.save_path), self.resume_from[1], self.resume_from[0])
         self.monitor_kwargs = {**self.monitor_kwargs, "override_existing": False}
         env = super().create_envs(n_envs, eval_env, no_log)
         if t_start is not None:

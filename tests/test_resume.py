@@ -172,9 +172,19 @@ def test_logs_cut_back_to_the_checkpoint(tmp_path):
     rows = ["1.0,100,0.1\n", "2.0,150,0.2\n", "3.0,200,0.3\n"]
     (tmp_path / "0.monitor.csv").write_text(head + "".join(rows))
     (tmp_path / "1.monitor.csv").write_text(head + rows[0] + "2.0,15")
-    assert _cut_monitors(tmp_path, 250) == 5.0
+    # a checkpoint without its wall clock: each of the 2 files keeps its share of the 500 steps
+    assert _cut_monitors(tmp_path, {}, 500) == 5.0
     assert (tmp_path / "0.monitor.csv").read_text() == head + "".join(rows[:2])  # 100 + 150 <= 250 steps of env 0
     assert (tmp_path / "1.monitor.csv").read_text() == head + rows[0]
+    # one VecMonitor file for every world (the batched robots): the episodes that ended by the checkpoint's time
+    vec_dir = tmp_path / "vec"
+    vec_dir.mkdir()
+    (vec_dir / "monitor.csv").write_text(head + "".join(rows))
+    assert _cut_monitors(vec_dir, {"time": 5.25}, 256) == 5.0
+    assert (vec_dir / "monitor.csv").read_text() == head + "".join(rows[:2])  # ended at 5.1 and 5.2 s
+    (vec_dir / "monitor.csv").write_text(head + "".join(rows))
+    _cut_monitors(vec_dir, {}, 450)  # no clock: the one file has the whole budget (100 + 150 + 200 <= 450)
+    assert (vec_dir / "monitor.csv").read_text() == head + "".join(rows)
     np.savez(
         tmp_path / "evaluations.npz", timesteps=np.array([256, 512, 768]), results=np.ones((3, 2)), ep_lengths=np.ones((3, 2))
     )

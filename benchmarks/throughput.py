@@ -43,13 +43,11 @@ from sb3_gae.zoo import algo_class
 
 NETWORK = {"net_arch": {"pi": [50, 50], "vf": [50, 50]}, "activation_fn": nn.ReLU}
 # benchmark labels -> (zoo algorithm name, extra constructor arguments): variants on top of the one registry,
-# sb3_gae.zoo.algo_class. GAETRPO-autograd: GAETRPO with autograd's Fisher / Gauss-Newton products instead of
-# the hand-written ones.
+# sb3_gae.zoo.algo_class.
 VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
     "TRPO": ("trpo", {}),
     "GAETRPO": ("gae_trpo", {}),
     "PPO": ("ppo", {}),
-    "GAETRPO-autograd": ("gae_trpo", {"hand_curvature": False}),
 }
 
 
@@ -345,12 +343,6 @@ def main(argv: list[str] | None = None) -> int:
                 ratio = results["GAETRPO"]["steps_per_s"] / results["TRPO"]["steps_per_s"]
                 train_ratio = results["GAETRPO"]["train_s_per_batch"] / results["TRPO"]["train_s_per_batch"]
                 print(f"GAETRPO / TRPO throughput: {ratio:.2f}x; train() time per batch GAETRPO / TRPO: {train_ratio:.2f}")
-            if "GAETRPO-autograd" in results and "GAETRPO" in results:
-                hand, autograd = results["GAETRPO"], results["GAETRPO-autograd"]
-                print(
-                    f"train() per batch, hand / autograd curvature products: "
-                    f"{hand['train_s_per_batch'] / autograd['train_s_per_batch']:.2f}"
-                )
             if "PPO" in results and "GAETRPO" in results:
                 print(f"GAETRPO / PPO throughput: {results['GAETRPO']['steps_per_s'] / results['PPO']['steps_per_s']:.2f}x")
     if args.json:

@@ -69,7 +69,6 @@ api_documented_elsewhere = [
     "sb3_gae.common",
     "sb3_gae.common.buffers",  # buffer.md
     "sb3_gae.common.trust_region",  # trust_region.md
-    "sb3_gae.common.mlp_curvature",  # trust_region.md
     "sb3_gae.common.policies",  # trust_region.md
     "gae_envs.humanoid",  # env_cards.md
     "gae_envs.tars",

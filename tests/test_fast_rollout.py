@@ -313,7 +313,6 @@ def test_overridden_forward_goes_through_sb3(policy_class):
 
     fast, slow = collected(True), collected(False)
     assert not fast_path_supported(fast)
-    assert fast._curvature_models == (None, None)  # nor the hand curvature products
     for name in BUFFER_FIELDS:
         np.testing.assert_array_equal(getattr(fast.rollout_buffer, name), getattr(slow.rollout_buffer, name), err_msg=name)
 

@@ -8,6 +8,7 @@ from gymnasium import spaces
 from sb3_contrib import TRPO
 from stable_baselines3.common.buffers import RolloutBuffer
 from stable_baselines3.common.envs import IdentityEnv, IdentityEnvBox
+from stable_baselines3.common.save_util import load_from_zip_file
 
 from sb3_gae import GAETRPO, LambdaReturnRolloutBuffer, NonFiniteError
 
@@ -105,3 +106,19 @@ def test_nan_reward_is_reported_with_any_buffer_class():
     with pytest.raises(NonFiniteError, match="rewards"):
         model.learn(16)
     assert th.equal(before, th.nn.utils.parameters_to_vector(model.policy.parameters()))
+
+
+def test_zip_from_before_issue_18_loads_without_hand_curvature(tmp_path):
+    """Zips saved while the hand-written curvature products existed carry ``hand_curvature``: it is dropped."""
+    env = IdentityEnvBox(eps=0.5)
+    model = GAETRPO("MlpPolicy", env, n_steps=64, seed=0)
+    model.hand_curvature = False  # what such a zip's data held (True was the default)
+    model.save(tmp_path / "old")
+    data, _, _ = load_from_zip_file(tmp_path / "old")
+    assert data["hand_curvature"] is False  # the key really is in the zip
+
+    loaded = GAETRPO.load(tmp_path / "old", env=env)
+    assert not hasattr(loaded, "hand_curvature")
+    loaded.learn(64)  # and it trains with the one (autograd) curvature path
+    loaded.save(tmp_path / "new")
+    assert "hand_curvature" not in load_from_zip_file(tmp_path / "new")[0]

@@ -104,6 +104,55 @@ def test_fisher_product_is_the_kl_hessian():
     np.testing.assert_allclose(product(v).numpy(), (fisher @ v).numpy(), rtol=1e-9, atol=1e-12)
 
 
+class _Box3Env(gym.Env):
+    observation_space = spaces.Box(-1, 1, (3,))
+    action_space = spaces.Box(-1, 1, (3,))
+
+    def reset(self, *, seed=None, options=None):
+        return np.zeros(3, np.float32), {}
+
+    def step(self, action):
+        return np.zeros(3, np.float32), 0.0, False, False, {}
+
+
+@pytest.mark.parametrize("activation", [th.nn.Tanh, th.nn.ReLU], ids=["tanh", "relu"])
+@pytest.mark.parametrize("log_std", [[-0.3], [-0.6, 0.0, 0.5]], ids=["1-D", "3-D"])
+def test_gaussian_fisher_product_is_the_kl_hessian(activation, log_std):
+    """
+    GAETRPO's policy-step curvature for a diagonal Gaussian MLP policy, the summed KL over action dimensions
+    (issue 16): autograd's product equals the explicit Fisher, Jᵀ diag(1/σ²) J / N for the mean's parameters
+    (one σ per dimension) and 2 I for ``log_std``, no cross terms, plus the damping.
+    """
+    env = gym.make("Pendulum-v1") if len(log_std) == 1 else _Box3Env()
+    policy_kwargs = {"net_arch": {"pi": [8, 8], "vf": [8, 8]}, "activation_fn": activation}
+    model = GAETRPO("MlpPolicy", env, n_steps=64, seed=0, policy_kwargs=policy_kwargs)
+    policy, params, damping = model.policy, model._actor_params, 0.1
+    assert params[-1] is policy.log_std
+    with th.no_grad():
+        policy.log_std.copy_(th.tensor(log_std))  # σ ≠ 1, a different σ per dimension: diag(1/σ²) matters
+    obs = th.randn(40, 3, generator=th.Generator().manual_seed(4))
+    with th.no_grad():
+        old = copy.copy(policy.get_distribution(obs))
+    product = fisher_vector_product_fn(per_state_kl(old, policy.get_distribution(obs)).mean(), params, damping)
+
+    mean = policy.get_distribution(obs).distribution.mean  # (N, A)
+    n, a = mean.shape
+    mean_params = params[:-1]
+    jac = th.stack([th.stack([flat_grad(mean[i, j], mean_params, retain_graph=True) for j in range(a)]) for i in range(n)])
+    inv_var = th.exp(-2.0 * policy.log_std.detach()).double()
+    jac = jac.double()  # (N, A, P)
+    p = jac.shape[-1]
+    fisher = th.zeros(p + a, p + a, dtype=th.float64)
+    fisher[:p, :p] = th.einsum("nap,a,naq->pq", jac, inv_var, jac) / n
+    fisher[p:, p:] = 2.0 * th.eye(a, dtype=th.float64)
+    fisher += damping * th.eye(p + a, dtype=th.float64)
+    for seed in range(3):
+        v = th.randn(p + a, dtype=th.float64, generator=th.Generator().manual_seed(seed))
+        want = fisher @ v
+        got = product(v.float()).double()
+        np.testing.assert_allclose(got.numpy(), want.numpy(), rtol=1e-4, atol=1e-5 * float(want.abs().max()))
+
+
 def test_rejected_step_leaves_parameters_bit_identical():
     net = tiny_value_net()
     params = list(net.parameters())

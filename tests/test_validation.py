@@ -25,7 +25,6 @@ BAD = [
     ("vf_target_kl", float("nan"), r"\(0.0, 1.0\]"),
     ("normalize_advantage", "yes", "True or False"),
     ("fast_rollouts", "no", "True or False"),
-    ("hand_curvature", 1, "True or False"),
     ("sub_sampling_factor", 5000, r"\[1, 2048\]"),  # larger than the batch
     ("curvature_sub_sampling_factor", 4096, r"\[1, 2048\]"),
     ("stats_window_size", 0, r"\[1, inf\]"),

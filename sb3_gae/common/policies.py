@@ -1,7 +1,6 @@
 """
 Policy utilities of GAETRPO's steps, below the algorithm: the per-state KL of the policy step, the split of an
-actor-critic's parameters into actor and critic, the MLPs of the hand curvature products, and the value function
-as a shaping potential.
+actor-critic's parameters into actor and critic, and the value function as a shaping potential.
 """
 
 from __future__ import annotations
@@ -9,15 +8,12 @@ from __future__ import annotations
 from typing import Any
 
 import torch as th
-from stable_baselines3.common.distributions import DiagGaussianDistribution, Distribution, kl_divergence
+from stable_baselines3.common.distributions import Distribution, kl_divergence
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-from sb3_gae.common.mlp_curvature import MLPCurvature
-from sb3_gae.common.policy_shapes import is_standard_actor_critic
-
-__all__ = ["actor_critic_parameters", "every_kth", "hand_curvature_models", "per_state_kl", "value_potential"]
+__all__ = ["actor_critic_parameters", "every_kth", "per_state_kl", "value_potential"]
 
 
 def per_state_kl(old: Distribution, new: Distribution) -> th.Tensor:
@@ -38,20 +34,6 @@ def every_kth(observations: th.Tensor | dict[str, th.Tensor], k: int) -> th.Tens
     if isinstance(observations, dict):
         return {key: value[::k] for key, value in observations.items()}
     return observations[::k]
-
-
-def hand_curvature_models(policy: ActorCriticPolicy) -> tuple[MLPCurvature | None, MLPCurvature | None]:
-    """
-    The actor's and the critic's MLPs for :mod:`sb3_gae.common.mlp_curvature` (None where the policy has
-    another shape: a non-Gaussian or squashed distribution, gSDE, a forward pass that is not SB3's own, see
-    :func:`sb3_gae.common.policy_shapes.is_standard_actor_critic`).
-    """
-    if not is_standard_actor_critic(policy):
-        return None, None
-    actor = None
-    if type(policy.action_dist) is DiagGaussianDistribution and not policy.squash_output and not policy.use_sde:
-        actor = MLPCurvature.of(policy.mlp_extractor.policy_net, policy.action_net)
-    return actor, MLPCurvature.of(policy.mlp_extractor.value_net, policy.value_net)
 
 
 def _unique_parameters(modules: list[nn.Module]) -> list[nn.Parameter]:

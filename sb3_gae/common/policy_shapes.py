@@ -1,9 +1,8 @@
 """
-The policy shapes that GAETRPO's hand-written paths reproduce exactly, in one place.
+The policy shapes that GAETRPO's fast rollout collector reproduces exactly, in one place.
 
-Two parts of the package replace SB3's generic module calls by hand-written arithmetic: the rollout collector
-(:mod:`sb3_gae.common.fast_rollout`) and the curvature products (:mod:`sb3_gae.common.mlp_curvature`). Both are
-only right for a policy whose forward pass is SB3's own, made of known layers. Anything else (a subclass that
+The collector (:mod:`sb3_gae.common.fast_rollout`) replaces SB3's generic module calls by plain layer calls. It
+is only right for a policy whose forward pass is SB3's own, made of known layers. Anything else (a subclass that
 overrides ``forward``, ``extract_features``, ``_get_action_dist_from_latent``, ``predict_values``, an
 ``MlpExtractor`` subclass with its own ``forward_actor`` / ``forward_critic``, an unknown layer) goes through SB3's
 generic code instead.
@@ -17,8 +16,7 @@ from torch import nn
 
 __all__ = ["MLP_LAYERS", "is_standard_actor_critic", "mlp_layers"]
 
-#: The layers of an MLP that both hand-written paths know, by exact type (``nn.Identity`` is skipped).
-#: Used by :mod:`sb3_gae.common.fast_rollout` and :mod:`sb3_gae.common.mlp_curvature`.
+#: The layers of an MLP that the fast collector knows, by exact type (``nn.Identity`` is skipped).
 MLP_LAYERS: tuple[type[nn.Module], ...] = (nn.Linear, nn.ReLU, nn.Tanh)
 
 
@@ -49,7 +47,7 @@ def is_standard_actor_critic(policy: nn.Module) -> bool:
     ``MlpExtractor`` (so ``forward_actor`` / ``forward_critic`` are SB3's too).
 
     :param policy: a policy
-    :return: True for the shapes the hand-written paths reproduce
+    :return: True for the shapes the fast collector reproduces
     """
     if not isinstance(policy, ActorCriticPolicy) or type(policy.mlp_extractor) is not MlpExtractor:
         return False

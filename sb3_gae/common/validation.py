@@ -56,7 +56,7 @@ _RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
     "vf_cg_damping": (0.0, _INF, False, True, False),
     "line_search_shrinking_factor": (0.0, 1.0, True, True, False),
 }
-_BOOLEANS = ("normalize_advantage", "fast_rollouts", "hand_curvature", "use_sde")
+_BOOLEANS = ("normalize_advantage", "fast_rollouts", "use_sde")
 
 
 def check_range(

@@ -2,7 +2,6 @@ from __future__ import annotations
 
 import copy
 import warnings
-from collections.abc import Callable
 from math import nan
 from typing import Any, ClassVar, TypeVar
 
@@ -25,9 +24,8 @@ from sb3_gae.common.buffers import (
     check_rollout_outputs,
 )
 from sb3_gae.common.fast_rollout import collect_rollouts_fast, fast_path_supported
-from sb3_gae.common.mlp_curvature import gaussian_fisher_product_fn, mlp_gauss_newton_product_fn
 from sb3_gae.common.nan_guard import NonFiniteGuard
-from sb3_gae.common.policies import actor_critic_parameters, every_kth, hand_curvature_models, per_state_kl, value_potential
+from sb3_gae.common.policies import actor_critic_parameters, every_kth, per_state_kl, value_potential
 from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
@@ -117,9 +115,6 @@ class GAETRPO(OnPolicyAlgorithm):
     :param fast_rollouts: Collect rollouts with :func:`sb3_gae.common.fast_rollout.collect_rollouts_fast`, SB3's
         collector without its per-step Python scaffolding (bitwise the same buffer, same callback hooks); it
         falls back to SB3's collector for gSDE, squashed outputs and custom policy forwards
-    :param hand_curvature: Compute the Fisher- and Gauss–Newton-vector products of MLP policies by hand
-        (:mod:`sb3_gae.common.mlp_curvature`: a few matrix products, no graph); False uses autograd's double
-        backward, the same matrices up to rounding. Policies of another shape always use autograd
     :param use_sde: Whether to use generalized State Dependent Exploration (gSDE)
     :param sde_sample_freq: Sample a new noise matrix every n steps when using gSDE (-1: once per rollout)
     :param rollout_buffer_class: Rollout buffer class; default :class:`LambdaReturnRolloutBuffer`
@@ -168,7 +163,6 @@ class GAETRPO(OnPolicyAlgorithm):
         curvature_sub_sampling_factor: int = 1,
         advantage_estimator: str = "gae",
         fast_rollouts: bool = True,
-        hand_curvature: bool = True,
         use_sde: bool = False,
         sde_sample_freq: int = -1,
         rollout_buffer_class: type[RolloutBuffer] | None = None,
@@ -247,7 +241,6 @@ class GAETRPO(OnPolicyAlgorithm):
         self.normalize_advantage = normalize_advantage
         self.advantage_estimator = advantage_estimator
         self.fast_rollouts = fast_rollouts
-        self.hand_curvature = hand_curvature
         self.policy_step_failures = 0
         self.vf_step_failures = 0
 
@@ -264,6 +257,8 @@ class GAETRPO(OnPolicyAlgorithm):
         validate_gaetrpo(self)
 
     def _setup_model(self) -> None:
+        # load() of a zip saved before issue 18 (the hand-written curvature products, removed) brings this key
+        self.__dict__.pop("hand_curvature", None)
         self._validate()
         if self.rollout_buffer_class is None:
             if isinstance(self.observation_space, spaces.Dict):
@@ -290,7 +285,7 @@ class GAETRPO(OnPolicyAlgorithm):
                     param.zero_()
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "_actor_params", "_critic_params", "_lean_policy", "_curvature_models"]
+        return [*super()._excluded_save_params(), "_actor_params", "_critic_params", "_lean_policy"]
 
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
@@ -305,28 +300,8 @@ class GAETRPO(OnPolicyAlgorithm):
         self._split_policy()
 
     def _split_policy(self) -> None:
-        """Actor / critic parameters, and the MLPs of the hand curvature products, of the current policy."""
+        """Actor / critic parameters of the current policy."""
         self._actor_params, self._critic_params = actor_critic_parameters(self.policy)
-        self._curvature_models = hand_curvature_models(self.policy)
-
-    # ------------------------------------------------------------------ curvature products by hand
-    def _hand_fisher_product(self, observations: th.Tensor | dict[str, th.Tensor]) -> Callable[[th.Tensor], th.Tensor] | None:
-        actor, _ = self._curvature_models
-        if not self.hand_curvature or actor is None:
-            return None
-        with th.no_grad():
-            features = BasePolicy.extract_features(self.policy, observations, self.policy.pi_features_extractor)
-        return gaussian_fisher_product_fn(actor, features, self._actor_params, self.policy.log_std, self.cg_damping)
-
-    def _hand_gauss_newton_product(
-        self, observations: th.Tensor | dict[str, th.Tensor], sigma2: float
-    ) -> Callable[[th.Tensor], th.Tensor] | None:
-        _, critic = self._curvature_models
-        if not self.hand_curvature or critic is None:
-            return None
-        with th.no_grad():
-            features = BasePolicy.extract_features(self.policy, observations, self.policy.vf_features_extractor)
-        return mlp_gauss_newton_product_fn(critic, features, self._critic_params, sigma2, self.vf_cg_damping)
 
     # ------------------------------------------------------------------ policy step (§6.1)
     def _policy_step(
@@ -356,15 +331,13 @@ class GAETRPO(OnPolicyAlgorithm):
         # Fisher-vector products on every k-th state only when k > 1 (as rllab's and baselines' TRPO); the
         # gradient, the line search and its KL check keep the whole batch
         curvature_observations = observations if k == 1 else every_kth(observations, k)
-        fisher_vector_product = self._hand_fisher_product(curvature_observations)
-        if fisher_vector_product is None:
-            if k == 1:
-                curvature_kl = per_state_kl(old_distribution, distribution).mean()
-            else:
-                with th.no_grad():
-                    old_sub = copy.copy(self.policy.get_distribution(curvature_observations))
-                curvature_kl = per_state_kl(old_sub, self.policy.get_distribution(curvature_observations)).mean()
-            fisher_vector_product = fisher_vector_product_fn(curvature_kl, params, self.cg_damping)
+        if k == 1:
+            curvature_kl = per_state_kl(old_distribution, distribution).mean()
+        else:
+            with th.no_grad():
+                old_sub = copy.copy(self.policy.get_distribution(curvature_observations))
+            curvature_kl = per_state_kl(old_sub, self.policy.get_distribution(curvature_observations)).mean()
+        fisher_vector_product = fisher_vector_product_fn(curvature_kl, params, self.cg_damping)
 
         return trust_region_step(
             params,
@@ -406,14 +379,12 @@ class GAETRPO(OnPolicyAlgorithm):
 
         k = self.curvature_sub_sampling_factor
         curvature_observations = observations if k == 1 else every_kth(observations, k)  # k > 1: every k-th state
-        gauss_newton_product = self._hand_gauss_newton_product(curvature_observations, sigma2)
         values = self.policy.predict_values(observations).flatten()
-        reuse_graph = gauss_newton_product is None and k == 1  # autograd's products differentiate this graph again
-        gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=reuse_graph)
-        if gauss_newton_product is None:
-            if k > 1:
-                values = self.policy.predict_values(curvature_observations).flatten()
-            gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
+        # k == 1: the Gauss–Newton products differentiate this graph again
+        gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=k == 1)
+        if k > 1:
+            values = self.policy.predict_values(curvature_observations).flatten()
+        gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
 
         result = trust_region_step(
             params,

@@ -301,14 +301,33 @@ def enjoy(argv: Sequence[str]) -> int:
     import torch as th
     from stable_baselines3.common.utils import set_random_seed
 
-    from sb3_gae.runs import load_trained_agent
-    from sb3_gae.zoo import ZooConfigError
-
     set_random_seed(args.seed)
     if args.num_threads > 0:
         th.set_num_threads(args.num_threads)
+    loaded = _load_run(
+        args,
+        "enjoy",
+        norm_reward=args.norm_reward,
+        render_mode=None if args.no_render else "human",
+        log_dir=args.reward_log or None,
+    )
+    if loaded is None:
+        return 2
+    model, env, _, _ = loaded
+    _play(model, env, args)
+    return 0
+
+
+def _load_run(args: argparse.Namespace, command: str, **kwargs: Any) -> tuple[Any, Any, str, str] | None:
+    """
+    The trained agent of ``enjoy`` / ``record-video`` (:func:`sb3_gae.runs.load_trained_agent` with the run
+    options of :func:`_add_run_options` and ``kwargs``); None after printing why it cannot be loaded.
+    """
+    from sb3_gae.runs import load_trained_agent
+    from sb3_gae.zoo import ZooConfigError
+
     try:
-        model, env, _, _ = load_trained_agent(
+        return load_trained_agent(
             args.algo,
             args.env,
             args.folder,
@@ -318,18 +337,14 @@ def enjoy(argv: Sequence[str]) -> int:
             load_last_checkpoint=args.load_last_checkpoint,
             n_envs=args.n_envs,
             seed=args.seed,
-            norm_reward=args.norm_reward,
             env_kwargs=_parse_kv(args.env_kwargs, "--env-kwargs"),
-            render_mode=None if args.no_render else "human",
-            log_dir=args.reward_log or None,
             device=args.device,
             trust_config=args.trust_config,
+            **kwargs,
         )
     except (ZooConfigError, ValueError, AssertionError) as e:
-        print(f"sb3-gae enjoy: {e}", file=sys.stderr)
-        return 2
-    _play(model, env, args)
-    return 0
+        print(f"sb3-gae {command}: {e}", file=sys.stderr)
+        return None
 
 
 def record_video(argv: Sequence[str]) -> int:
@@ -352,29 +367,11 @@ def record_video(argv: Sequence[str]) -> int:
     from stable_baselines3.common.utils import set_random_seed
     from stable_baselines3.common.vec_env import VecVideoRecorder
 
-    from sb3_gae.runs import load_trained_agent
-    from sb3_gae.zoo import ZooConfigError
-
     set_random_seed(args.seed)
-    try:
-        model, env, name_prefix, log_path = load_trained_agent(
-            args.algo,
-            args.env,
-            args.folder,
-            exp_id=args.exp_id,
-            load_best=args.load_best,
-            load_checkpoint=args.load_checkpoint,
-            load_last_checkpoint=args.load_last_checkpoint,
-            n_envs=args.n_envs,
-            seed=args.seed,
-            env_kwargs=_parse_kv(args.env_kwargs, "--env-kwargs"),
-            render_mode="rgb_array",
-            device=args.device,
-            trust_config=args.trust_config,
-        )
-    except (ZooConfigError, ValueError, AssertionError) as e:
-        print(f"sb3-gae record-video: {e}", file=sys.stderr)
+    loaded = _load_run(args, "record-video", render_mode="rgb_array")
+    if loaded is None:
         return 2
+    model, env, name_prefix, log_path = loaded
     video_folder = args.output_folder or os.path.join(log_path, "videos")
     recorder = VecVideoRecorder(
         env, video_folder, record_video_trigger=lambda step: step == 0, video_length=args.n_timesteps, name_prefix=name_prefix

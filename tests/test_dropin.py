@@ -80,6 +80,20 @@ def test_conflicting_critic_arguments(kwargs, message):
         GAETRPO("MlpPolicy", "Pendulum-v1", **kwargs)
 
 
+def test_critic_defaults_and_the_warning_points_at_the_caller():
+    import inspect
+
+    defaults = {"vf_target_kl": 0.05, "vf_cg_max_steps": 15, "vf_cg_damping": 1e-3, "batch_size": 128, "n_critic_updates": 10}
+    signature = inspect.signature(GAETRPO.__init__).parameters
+    assert all(signature[name].default is None for name in defaults)  # None: "not given", so a conflict can be seen
+    for vf_optimizer in ("trust_region", "adam"):
+        model = GAETRPO("MlpPolicy", "Pendulum-v1", vf_optimizer=vf_optimizer, _init_setup_model=False)
+        assert {name: getattr(model, name) for name in defaults} == defaults  # the documented values
+    with pytest.warns(UserWarning, match="ignores them") as record:
+        GAETRPO("MlpPolicy", "Pendulum-v1", n_critic_updates=5, _init_setup_model=False)
+    assert record[0].filename == __file__  # the user's GAETRPO(...) line, not the package's
+
+
 def fixed_batch_model(**kwargs):
     model = GAETRPO("MlpPolicy", IdentityEnvBox(eps=0.5), n_steps=256, seed=0, device="cpu", **kwargs)
     model.learn(256)

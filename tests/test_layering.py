@@ -4,7 +4,8 @@ The house's layering, read from the source (``ast``), so that a change that brea
 - ``envs/`` (``gae_envs``) imports neither the package nor SB3, sb3-contrib or rl-zoo3;
 - ``sb3_gae/common/`` sits below the algorithm, the CLI, the zoo glue and the diagnostics;
 - nothing in ``sb3_gae/`` imports ``benchmarks`` or the CLI (the CLI's own entry point, ``__main__``, excepted);
-- no package file is over 600 lines, no package function over 80 (docstring included).
+- no file of the package, the envs or ``benchmarks/`` is over 600 lines, no function over 80 (docstring
+  included), with no exceptions.
 """
 
 from __future__ import annotations
@@ -17,11 +18,6 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MAX_FILE_LINES = 600
 MAX_FUNCTION_LINES = 80
-#: functions allowed over MAX_FUNCTION_LINES, each with its reason
-LONG_FUNCTIONS = {
-    # its length is its signature (every SB3/TRPO constructor argument) and the docstring documenting each
-    "sb3_gae/gae_trpo/gae_trpo.py::GAETRPO.__init__",
-}
 
 
 def sources(folder: str) -> list[Path]:
@@ -93,15 +89,23 @@ def test_package_imports_neither_benchmarks_nor_the_cli():
     assert violations("sb3_gae", ("benchmarks", "sb3_gae.cli"), allowed_files=("sb3_gae/__main__.py",)) == []
 
 
-@pytest.mark.parametrize("folder", ["sb3_gae", "envs"])
+@pytest.mark.parametrize("folder", ["sb3_gae", "envs", "benchmarks"])
 def test_file_length(folder):
     lengths = {str(p.relative_to(ROOT)): len(p.read_text(encoding="utf-8").splitlines()) for p in sources(folder)}
     assert {name: n for name, n in lengths.items() if n > MAX_FILE_LINES} == {}
 
 
-@pytest.mark.parametrize("folder", ["sb3_gae", "envs"])
+@pytest.mark.parametrize("folder", ["sb3_gae", "envs", "benchmarks"])
 def test_function_length(folder):
     found = {f"{path.relative_to(ROOT)}::{name}": n for path in sources(folder) for name, n in long_functions(path).items()}
-    assert {name: n for name, n in found.items() if name not in LONG_FUNCTIONS} == {}
-    if folder == "sb3_gae":
-        assert set(LONG_FUNCTIONS) <= set(found)  # the allow-list names only functions that are still long
+    assert found == {}
+
+
+def test_long_functions_are_measured(tmp_path):
+    """The length check sees a long function, nested or a method, from ``def`` to its last line, and no short one."""
+    body = "\n".join(f"        x{i} = {i}" for i in range(MAX_FUNCTION_LINES - 1))  # def + 79 lines: exactly the limit
+    source = f"class A:\n    def method(self):\n{body}\n\n    def short(self):\n        pass\n\n\n"
+    source += f"def outer():\n    def inner():\n{body}\n        x = 0\n"  # inner: 81 lines, outer: 82
+    path = tmp_path / "probe.py"
+    path.write_text(source, encoding="utf-8")
+    assert long_functions(path) == {"outer": MAX_FUNCTION_LINES + 2, "outer.inner": MAX_FUNCTION_LINES + 1}

@@ -27,6 +27,7 @@ __all__ = [
     "check_net_arch",
     "check_observation_space",
     "check_range",
+    "critic_options",
     "lambda_return_twin",
     "validate_gaetrpo",
 ]
@@ -146,6 +147,49 @@ def lambda_return_twin(buffer_class: type | None, vf_lambda: float) -> type | No
         stacklevel=5,
     )
     return twin
+
+
+def critic_options(
+    vf_optimizer: str,
+    vf_target_kl: float | None,
+    vf_cg_max_steps: int | None,
+    vf_cg_damping: float | None,
+    batch_size: int | None,
+    n_critic_updates: int | None,
+) -> tuple[float, int, float, int, int]:
+    """
+    The critic's options as ``GAETRPO(...)`` received them (``None``: not given), checked against ``vf_optimizer``
+    and with their defaults filled in. Passing a trust-region critic option (``vf_*``) with another critic, or
+    ``batch_size`` with the full-batch L-BFGS critic, is a ValueError; ``batch_size`` / ``n_critic_updates`` (the
+    Adam critic's, accepted for sb3-contrib TRPO scripts) with the default trust-region critic warn that it
+    ignores them.
+
+    :return: ``(vf_target_kl, vf_cg_max_steps, vf_cg_damping, batch_size, n_critic_updates)``, defaults
+        0.05, 15, 1e-3 (Eq. 26's critic) and 128, 10 (sb3-contrib TRPO's Adam critic)
+    """
+    trust_region_only = {"vf_target_kl": vf_target_kl, "vf_cg_max_steps": vf_cg_max_steps, "vf_cg_damping": vf_cg_damping}
+    if vf_optimizer != "trust_region":
+        given = [name for name, value in trust_region_only.items() if value is not None]
+        if given:
+            raise ValueError(
+                f"{', '.join(given)} configure the trust-region critic (Eq. 26) only; "
+                f"vf_optimizer={vf_optimizer!r} does not use them: remove them or use vf_optimizer='trust_region'"
+            )
+    if vf_optimizer == "lbfgs" and batch_size is not None:
+        raise ValueError("batch_size sets the Adam critic's minibatches; vf_optimizer='lbfgs' fits the full batch")
+    if vf_optimizer == "trust_region" and (batch_size is not None or n_critic_updates is not None):
+        warnings.warn(
+            "batch_size and n_critic_updates configure sb3-contrib's Adam critic (vf_optimizer='adam'); "
+            "the default trust-region critic (Eq. 26) ignores them",
+            stacklevel=3,  # the GAETRPO(...) call
+        )
+    return (
+        0.05 if vf_target_kl is None else vf_target_kl,
+        15 if vf_cg_max_steps is None else vf_cg_max_steps,
+        1e-3 if vf_cg_damping is None else vf_cg_damping,
+        128 if batch_size is None else batch_size,
+        10 if n_critic_updates is None else n_critic_updates,
+    )
 
 
 def validate_gaetrpo(model: Any) -> None:

@@ -1,7 +1,6 @@
 from __future__ import annotations
 
 import copy
-import warnings
 from math import nan
 from typing import Any, ClassVar, TypeVar
 
@@ -33,7 +32,7 @@ from sb3_gae.common.trust_region import (
     gauss_newton_product_fn,
     trust_region_step,
 )
-from sb3_gae.common.validation import lambda_return_twin, validate_gaetrpo
+from sb3_gae.common.validation import critic_options, lambda_return_twin, validate_gaetrpo
 from sb3_gae.gae_trpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
@@ -176,29 +175,9 @@ class GAETRPO(OnPolicyAlgorithm):
         monitor_wrapper: bool = True,
         _init_setup_model: bool = True,
     ):
-        trust_region_only = {"vf_target_kl": vf_target_kl, "vf_cg_max_steps": vf_cg_max_steps, "vf_cg_damping": vf_cg_damping}
-        if vf_optimizer != "trust_region":
-            given = [name for name, value in trust_region_only.items() if value is not None]
-            if given:
-                raise ValueError(
-                    f"{', '.join(given)} configure the trust-region critic (Eq. 26) only; "
-                    f"vf_optimizer={vf_optimizer!r} does not use them: remove them or use vf_optimizer='trust_region'"
-                )
-        if vf_optimizer == "lbfgs" and batch_size is not None:
-            raise ValueError("batch_size sets the Adam critic's minibatches; vf_optimizer='lbfgs' fits the full batch")
-        if vf_optimizer == "trust_region" and (batch_size is not None or n_critic_updates is not None):
-            warnings.warn(
-                "batch_size and n_critic_updates configure sb3-contrib's Adam critic (vf_optimizer='adam'); "
-                "the default trust-region critic (Eq. 26) ignores them",
-                stacklevel=2,
-            )
-        vf_target_kl = 0.05 if vf_target_kl is None else vf_target_kl
-        vf_cg_max_steps = 15 if vf_cg_max_steps is None else vf_cg_max_steps
-        vf_cg_damping = 1e-3 if vf_cg_damping is None else vf_cg_damping
-        batch_size = 128 if batch_size is None else batch_size
-        n_critic_updates = 10 if n_critic_updates is None else n_critic_updates
-        policy_kwargs = {**PAPER_POLICY_KWARGS, **(policy_kwargs or {})}
-
+        vf_target_kl, vf_cg_max_steps, vf_cg_damping, batch_size, n_critic_updates = critic_options(
+            vf_optimizer, vf_target_kl, vf_cg_max_steps, vf_cg_damping, batch_size, n_critic_updates
+        )
         super().__init__(
             policy,
             env,
@@ -216,34 +195,25 @@ class GAETRPO(OnPolicyAlgorithm):
             stats_window_size=stats_window_size,
             tensorboard_log=tensorboard_log,
             monitor_wrapper=monitor_wrapper,
-            policy_kwargs=policy_kwargs,
+            policy_kwargs={**PAPER_POLICY_KWARGS, **(policy_kwargs or {})},
             verbose=verbose,
             device=device,
             seed=seed,
             _init_setup_model=False,
             supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
         )
-        self.vf_lambda = vf_lambda
-        self.target_kl = target_kl
-        self.cg_max_steps = cg_max_steps
-        self.cg_damping = cg_damping
-        self.line_search_shrinking_factor = line_search_shrinking_factor
-        self.line_search_max_iter = line_search_max_iter
-        self.vf_target_kl = vf_target_kl
-        self.vf_cg_max_steps = vf_cg_max_steps
-        self.vf_cg_damping = vf_cg_damping
-        self.vf_optimizer = vf_optimizer
-        self.vf_lbfgs_max_iter = vf_lbfgs_max_iter
-        self.batch_size = batch_size
-        self.n_critic_updates = n_critic_updates
-        self.sub_sampling_factor = sub_sampling_factor
-        self.curvature_sub_sampling_factor = curvature_sub_sampling_factor
-        self.normalize_advantage = normalize_advantage
-        self.advantage_estimator = advantage_estimator
-        self.fast_rollouts = fast_rollouts
-        self.policy_step_failures = 0
-        self.vf_step_failures = 0
-
+        # the policy step (§6.1) and both line searches
+        self.target_kl, self.cg_max_steps, self.cg_damping = target_kl, cg_max_steps, cg_damping
+        self.line_search_shrinking_factor, self.line_search_max_iter = line_search_shrinking_factor, line_search_max_iter
+        self.sub_sampling_factor, self.curvature_sub_sampling_factor = sub_sampling_factor, curvature_sub_sampling_factor
+        # the critic (Eq. 26, or the Adam / L-BFGS regressions)
+        self.vf_optimizer, self.vf_target_kl, self.vf_cg_max_steps = vf_optimizer, vf_target_kl, vf_cg_max_steps
+        self.vf_cg_damping, self.vf_lbfgs_max_iter = vf_cg_damping, vf_lbfgs_max_iter
+        self.batch_size, self.n_critic_updates = batch_size, n_critic_updates
+        # the advantages and value targets (Eq. 16, 25), and the collector
+        self.vf_lambda, self.advantage_estimator = vf_lambda, advantage_estimator
+        self.normalize_advantage, self.fast_rollouts = normalize_advantage, fast_rollouts
+        self.policy_step_failures = self.vf_step_failures = 0
         if _init_setup_model:
             self._setup_model()
 

@@ -503,7 +503,7 @@ def test_cli_writes_csv_and_png(tmp_path):
     argv = ["--algo-free", "--env", "CartPole-v1", "--lambdas", "0,0.9", "1", "--gammas", "0.95,0.99"]
     argv += ["--batches", "3", "--n-steps", "32", "--reference-steps", "96", "--reference-chunks", "3"]
     argv += ["--n-envs", "2", "--out", str(out), "--seed", "0", "--quiet"]
-    assert diag.main(argv) == 0
+    assert cli.main(["gradient-diagnostics", *argv]) == 0
     with open(out / "diagnostics.csv") as handle:
         reader = csv.reader(handle)
         header = next(reader)
@@ -536,4 +536,23 @@ def test_cli_loads_a_saved_model(tmp_path):
 def test_cli_algo_from_the_registry(tmp_path, algo, match):
     argv = ["--model", str(tmp_path / "model.zip"), "--env", "CartPole-v1", "--algo", algo, "--out", str(tmp_path)]
     with pytest.raises(ValueError, match=match):  # refused before any model file is read
-        diag.main(argv)
+        cli.main(["gradient-diagnostics", *argv])
+
+
+def test_the_command_line_is_the_cli_only():
+    """The parser is in sb3_gae.cli; the package's old ``python -m sb3_gae.diagnostics`` entry is gone."""
+    import importlib.util
+    import runpy
+
+    assert importlib.util.find_spec("sb3_gae.diagnostics.__main__") is None
+    with pytest.raises(ImportError, match="cannot be directly executed"):
+        runpy.run_module("sb3_gae.diagnostics", run_name="__main__")
+    assert not hasattr(diag, "main") and not hasattr(diag, "build_parser")
+    assert "gradient-diagnostics" in cli.COMMANDS and "gradient-diagnostics" in cli.USAGE
+    # every option of the command reaches the typed function (the parser's dests, renamed where they differ)
+    import inspect
+
+    dests = {action.dest for action in cli.gradient_diagnostics_parser()._actions} - {"help", "quiet", "algo_free"}
+    renamed = {"env": "env_id", "model": "model_path", "batches": "n_batches", "no_baseline_estimator": "no_value_function"}
+    params = set(inspect.signature(diag.run_gradient_diagnostics).parameters)
+    assert {renamed.get(d, d) for d in dests} == params - {"verbose"}

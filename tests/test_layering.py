@@ -87,6 +87,14 @@ def test_common_sits_below_the_algorithm():
 
 def test_package_imports_neither_benchmarks_nor_the_cli():
     assert violations("sb3_gae", ("benchmarks", "sb3_gae.cli"), allowed_files=("sb3_gae/__main__.py",)) == []
+    assert "sb3_gae.cli" in imported_modules(ROOT / "sb3_gae" / "__main__.py")  # the check reads the one that does
+
+
+def test_diagnostics_parse_no_command_line():
+    """``sb3-gae gradient-diagnostics`` is parsed in ``sb3_gae/cli.py``; the diagnostics package has no parser."""
+    assert violations("sb3_gae/diagnostics", ("argparse",)) == []
+    assert not (ROOT / "sb3_gae" / "diagnostics" / "__main__.py").exists()
+    assert "argparse" in imported_modules(ROOT / "sb3_gae" / "cli.py")
 
 
 @pytest.mark.parametrize("folder", ["sb3_gae", "envs", "benchmarks"])

@@ -25,17 +25,17 @@ for a given policy and value function on the user's own environment:
    report their variance, squared bias, mean squared error and cosine similarity.
 
 The same machinery runs cheaply during training as :class:`GAEDiagnosticsCallback`, and from the command
-line as ``sb3-gae gradient-diagnostics`` (or ``python -m sb3_gae.diagnostics``).
+line as ``sb3-gae gradient-diagnostics`` (parsed in :mod:`sb3_gae.cli`, run by :func:`run_gradient_diagnostics`).
 
 The package is split by concern: :mod:`~sb3_gae.diagnostics.collect` (the rollouts),
 :mod:`~sb3_gae.diagnostics.estimate` (the estimators and the gradient statistics),
 :mod:`~sb3_gae.diagnostics.report` (CSV, JSON, plots), :mod:`~sb3_gae.diagnostics.callback` (the TensorBoard
-callback) and :mod:`~sb3_gae.diagnostics.command` (the command line). Its public names are re-exported here.
+callback) and :mod:`~sb3_gae.diagnostics.run` (the whole run from an env id and a model file, for the command
+line). Its public names are re-exported here.
 """
 
 from sb3_gae.diagnostics.callback import GAEDiagnosticsCallback, advantage_statistics
 from sb3_gae.diagnostics.collect import Rollout, RolloutCollector
-from sb3_gae.diagnostics.command import build_parser, main
 from sb3_gae.diagnostics.estimate import (
     COLUMNS,
     DEFAULT_LAMBDAS,
@@ -48,6 +48,7 @@ from sb3_gae.diagnostics.estimate import (
     policy_gradients,
 )
 from sb3_gae.diagnostics.report import format_table, plot_diagnostics, plot_table, read_table, write_diagnostics
+from sb3_gae.diagnostics.run import run_gradient_diagnostics
 
 __all__ = [
     "COLUMNS",
@@ -60,14 +61,13 @@ __all__ = [
     "RolloutCollector",
     "ValueFunction",
     "advantage_statistics",
-    "build_parser",
     "estimator_advantages",
     "format_table",
     "gradient_diagnostics",
-    "main",
     "plot_diagnostics",
     "plot_table",
     "policy_gradients",
     "read_table",
+    "run_gradient_diagnostics",
     "write_diagnostics",
 ]

@@ -1,0 +1,399 @@
+"""
+Every number the README quotes from a benchmark is the one in its committed result file, to the printed rounding.
+
+The numbers are read from the files (``benchmarks/results/...``, ``benchmarks/gradient_diagnostics/summary.csv``)
+and formatted as the README prints them, then looked for in the README's table or bullet; a regenerated result
+file in the same format needs only the README to follow it. Each sweep's ``summary.json`` is also checked to be
+what its committed command (``benchmarks/sweep.py report``) computes from the committed ``curves.csv``. The map
+number → file → command is in ``docs/benchmarks.md`` ("Where each README number comes from"). The README's numbers
+that are the code's own (the parameter table's defaults, the env table) are checked against the code.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+README = (ROOT / "README.md").read_text(encoding="utf-8")
+RESULTS = ROOT / "benchmarks" / "results"
+GRIDS = ROOT / "benchmarks" / "grids"
+sys.path.insert(0, str(ROOT / "benchmarks"))
+import sweep_report  # noqa: E402  (benchmarks/ is not a package)
+
+SWEEPS = ["fig3_cartpole", "fig45_robots", "fig4_humanoid_1m", "fig5_tars_1m", "critic_ablation", "robots_learnable"]
+SWEEPS += ["peers_mujoco"]
+
+
+def section(heading: str) -> str:
+    """The README's text under ``heading`` (a whole heading line), up to the next heading of any level."""
+    start = README.index(f"\n{heading}\n") + len(heading) + 2
+    end = re.compile(r"^#{1,6} ", re.M).search(README, start)
+    return README[start : end.start() if end else len(README)]
+
+
+def bullet(head: str) -> str:
+    """The Benchmarks bullet that starts with ``- **head**``, its lines joined by single spaces."""
+    text = section("## Benchmarks")
+    start = text.index(f"- **{head}**")
+    end = text.find("\n- ", start + 1)
+    return " ".join(text[start : end if end >= 0 else len(text)].split())
+
+
+def grid(name: str) -> dict[str, Any]:
+    return yaml.safe_load((GRIDS / f"{name}.yml").read_text(encoding="utf-8"))
+
+
+def summary(name: str) -> dict[tuple[str, str], dict[str, Any]]:
+    rows = json.loads((RESULTS / name / "summary.json").read_text(encoding="utf-8"))
+    return {(row["env"], row["label"]): row for row in rows}
+
+
+def runs(name: str) -> list[dict[str, Any]]:
+    """The committed runs of a sweep, from its ``curves.csv`` (what ``sweep.py report`` reads without ``runs/``)."""
+    return sweep_report.results_from_csv(RESULTS / name / "curves.csv")
+
+
+def per_run(name: str, key: str, reduce: Any) -> dict[tuple[str, str], list[float]]:
+    """(env, label) -> ``reduce(curve of key)`` of each seed."""
+    out: dict[tuple[str, str], list[float]] = {}
+    for run in runs(name):
+        values = np.array([row[key] for row in run["curve"] if key in row], dtype=float)
+        out.setdefault((run["env"], run["label"]), []).append(float(reduce(values)))
+    return out
+
+
+def lam(label: str) -> str:
+    """``lambda=0.96`` -> ``λ = 0.96`` (how the README names a variant)."""
+    return label.replace("lambda=", "λ = ")
+
+
+# ----------------------------------------------------------------------------------------- the sweeps' own files
+
+
+@pytest.mark.parametrize("name", SWEEPS)
+def test_summary_is_the_report_of_the_committed_curves(name):
+    """``summary.json`` is what ``sweep.py report`` computes from the committed ``curves.csv`` (no training)."""
+    metric = grid(name).get("summary_metric", "return_mean")
+    again = {(r["env"], r["label"]): r for r in sweep_report.summarise(runs(name), key=metric)}
+    committed = summary(name)
+    assert again.keys() == committed.keys()
+    for key, row in committed.items():
+        for field, value in row.items():
+            if field == "wall_s_mean":  # the run's wall time includes the work after its last curve row
+                assert again[key][field] == pytest.approx(value, rel=0.02), (key, field)
+            elif isinstance(value, float):
+                assert again[key][field] == pytest.approx(value, rel=1e-9, abs=1e-12), (key, field)
+            else:
+                assert again[key][field] == value, (key, field)
+
+
+# ----------------------------------------------------------------------------------------- Benchmarks bullets
+
+
+def test_figure_3():
+    text = bullet("Figure 3 reproduced")
+    rows = summary("fig3_cartpole")
+    auc = {label: row["auc_mean"] for (_, label), row in rows.items()}
+    seeds = {row["seeds"] for row in rows.values()}
+    assert f"({seeds.pop()} seeds, {len(rows)} variants)" in text and not seeds
+    best = max(auc, key=auc.__getitem__)
+    low, high = (float(v) for v in re.search(r"inside the paper's \[([\d.]+), ([\d.]+)\]", text).groups())
+    assert f"fastest learning is at {lam(best)}," in text and low <= float(best.split("=")[1]) <= high
+    assert auc[best] > auc["lambda=1"] > auc["lambda=0"]  # "ahead of λ = 1 and far ahead of λ = 0"
+    assert auc["lambda=0"] < 0.5 * auc[best]
+    assert auc["no value function"] < auc["lambda=1"]  # "no value function learns slower than λ = 1"
+
+
+def test_figures_4_and_5():
+    text = bullet("Figures 4 and 5, 1M steps per run")
+    for name in ("fig4_humanoid_1m", "fig5_tars_1m"):
+        assert grid(name)["n_timesteps"] == 1_000_000 and grid(name)["seeds"] == 3
+        assert {row["seeds"] for row in summary(name).values()} == {3} and "(3 seeds)" in text
+    humanoid = {label: row for (_, label), row in summary("fig4_humanoid_1m").items()}
+    zero = humanoid.pop("lambda=0")
+    others = sorted(row["final_return_mean"] for row in humanoid.values())
+    quoted = f"final {zero['final_return_mean']:.1f} ± {zero['final_return_se']:.1f} vs {others[0]:.1f}–{others[-1]:.1f}"
+    assert quoted in text and zero["final_return_mean"] < others[0]  # "λ = 0 is clearly behind"
+    leader = max(humanoid, key=lambda label: humanoid[label]["final_return_mean"])
+    gap = humanoid[leader]["final_return_mean"] - humanoid["lambda=1"]["final_return_mean"]
+    assert f"{lam(leader)} leads but λ = 1 is within its standard error" in text
+    assert 0 < gap < humanoid[leader]["final_return_se"]
+    # TARS: "the runs do not separate": every two λs within the sum of their standard errors ...
+    tars = list(summary("fig5_tars_1m").values())
+    assert "On TARS the runs do not separate" in text
+    for a in tars:
+        for b in tars:
+            assert abs(a["final_return_mean"] - b["final_return_mean"]) <= a["final_return_se"] + b["final_return_se"]
+    # ... and "λ = 0's mean is carried by one seed": without its best seed, λ = 0 has the lowest mean final
+    finals = per_run("fig5_tars_1m", "return_mean", lambda v: v[-max(1, round(0.1 * v.size)) :].mean())
+    zero_finals = sorted(finals[("GaeTARS-v0", "lambda=0")])
+    assert "λ = 0's mean is carried by one seed" in text
+    assert np.mean(zero_finals[:-1]) < min(np.mean(f) for key, f in finals.items() if key[1] != "lambda=0")
+
+
+def test_peers():
+    text = bullet("Against the zoo's TRPO and PPO")
+    rows = summary("peers_mujoco")
+    assert grid("peers_mujoco")["n_timesteps"] == 1_000_000 and "3 seeds × 1M steps" in text
+    assert {row["seeds"] for row in rows.values()} == {3}
+    for row in rows.values():
+        assert f"{row['final_return_mean']:.0f} ± {row['final_return_std']:.0f}" in text, row
+    for algo in ("GAETRPO", "TRPO", "PPO"):
+        walls = [row["wall_s_mean"] for (_, label), row in rows.items() if label == f"{algo} (zoo)"]
+        assert f"{min(walls):.0f}–{max(walls):.0f} s" in text, algo
+    final = {key: row["final_return_mean"] for key, row in rows.items()}
+    for env in ("Hopper-v5", "Walker2d-v5"):  # "ends below rl-zoo3's tuned TRPO", "the least wall time"
+        assert final[(env, "GAETRPO (zoo)")] < final[(env, "TRPO (zoo)")]
+        assert min(rows, key=lambda k: rows[k]["wall_s_mean"] if k[0] == env else np.inf)[1] == "GAETRPO (zoo)"
+    assert final[("Hopper-v5", "GAETRPO (zoo)")] > final[("Hopper-v5", "PPO (zoo)")]  # "above the zoo's PPO on Hopper"
+    gae, ppo = rows[("Walker2d-v5", "GAETRPO (zoo)")], rows[("Walker2d-v5", "PPO (zoo)")]  # "level with it on Walker2d"
+    assert abs(gae["final_return_mean"] - ppo["final_return_mean"]) < gae["final_return_se"] + ppo["final_return_se"]
+
+
+def throughput_rows(path: Path) -> dict[tuple[str, int, str], dict[str, Any]]:
+    results = json.loads(path.read_text(encoding="utf-8"))["results"]
+    return {(r["env"], r["n_envs"], r["algo"]): r for r in results}
+
+
+def text_rate(path: Path, algo: str) -> float:
+    """steps/s of ``algo`` in a ``throughput.py`` printout (for the one result committed without its JSON)."""
+    match = re.search(rf"^{re.escape(algo)}\s+(\d+)\s", path.read_text(encoding="utf-8"), re.M)
+    assert match, (path, algo)
+    return float(match.group(1))
+
+
+def test_throughput():
+    text = bullet("Throughput")
+    path = RESULTS / "throughput.json"
+    rows = throughput_rows(path)
+    config = json.loads(path.read_text(encoding="utf-8"))["config"]
+    assert f"batch {config['n_steps']}" in text and "benchmarks/results/throughput.txt" in text
+    assert config["threads"] == 1 and "with 1 torch thread" in section("## Benchmarks")
+
+    def ratio(env: str, n: int, key: str = "steps_per_s") -> float:
+        return rows[(env, n, "GAETRPO")][key] / rows[(env, n, "TRPO")][key]
+
+    hopper, humanoid = "Hopper-v5", "GaeHumanoid-v0"
+    gae, trpo = rows[(hopper, 1, "GAETRPO")], rows[(hopper, 1, "TRPO")]
+    assert f"trains {ratio(hopper, 1):.2f}× faster than sb3-contrib's TRPO on Hopper-v5" in text
+    assert f"with 1 env ({gae['steps_per_s']:.0f} vs {trpo['steps_per_s']:.0f} steps/s)" in text
+    raw = rows[(hopper, 8, "GAETRPO")]["fraction_of_raw"]
+    assert f"and {ratio(hopper, 8):.2f}× with 8 envs, where it reaches {raw:.2f} of the raw env step rate" in text
+    raw = rows[(humanoid, 8, "GAETRPO")]["fraction_of_raw"]
+    assert f"the figures are {ratio(humanoid, 1):.2f}×, {ratio(humanoid, 8):.2f}× and {raw:.2f}" in text
+    train = [ratio(env, n, "train_s_per_batch") for env in (hopper, humanoid) for n in (1, 8)]
+    span = f"{min(train):.2f}–{max(train):.2f}" if f"{min(train):.2f}" != f"{max(train):.2f}" else f"{min(train):.2f}"
+    assert f"Its `train()` costs {span}× TRPO's per batch" in text
+    # the removed hand-written curvature products, measured before the removal
+    default = RESULTS / "throughput_curvature_default.txt"
+    gain = text_rate(default, "GAETRPO") / text_rate(default, "GAETRPO-autograd") - 1
+    batched = throughput_rows(RESULTS / "throughput_curvature_batched.json")
+    gain64 = batched[(humanoid, 64, "GAETRPO")]["steps_per_s"] / batched[(humanoid, 64, "GAETRPO-autograd")]["steps_per_s"] - 1
+    assert f"they paid +{100 * gain:.1f} % end to end on this benchmark and +{100 * gain64:.1f} % on the batched" in text
+    assert max(gain, gain64) < 0.15 and "under the 15 %" in text
+    # the batched robots
+    report = json.loads((RESULTS / "throughput_batched.json").read_text(encoding="utf-8"))["batched_report"][humanoid]
+    best = next(r for r in report["training"] if (r["algo"], r["vec_env"], r["n_envs"]) == ("GAETRPO", "batched", 64))
+    physics = report["physics"]["mj_step loop, 1 core"]
+    rate = f"{best['steps_per_s']:,.0f}".replace(",", " ")
+    assert f"reaches {rate} steps/s at 64 envs, {best['steps_per_s'] / physics:.2f} of the one-core physics rate" in text
+
+
+def test_critic_ablation():
+    text = bullet("Critic ablation")
+    settings = grid("critic_ablation")
+    assert f"{settings['seeds']} seeds, {settings['n_timesteps'] // 1000}k steps" in text
+    rows = summary("critic_ablation")
+    for env in settings["envs"]:  # "learn about equally fast": areas under the curve within 10 % of each other
+        aucs = [row["auc_mean"] for (e, _), row in rows.items() if e == env]
+        assert env in text and max(aucs) <= 1.1 * min(aucs)
+    # "only the trust-region one keeps Eq. 26's constraint": mean constraint reached over training, against ε = 0.05
+    constraint = per_run("critic_ablation", "vf_constraint", np.mean)
+    for (env, label), values in constraint.items():
+        assert (np.mean(values) <= 0.05) == (label == "trust_region"), (env, label)
+
+
+def test_robots_first_reward():
+    text = bullet("The robots, first reward")
+    settings = grid("robots_learnable")
+    assert f"{settings['seeds']} seeds, {settings['n_timesteps'] // 1000}k steps" in text
+    # "forward velocity ... last": the mean of the last 7 iterations (≈ 14 000 steps), then over seeds
+    velocity = {key: np.mean(v) for key, v in per_run("robots_learnable", "x_velocity_mean", lambda v: v[-7:].mean()).items()}
+    first = per_run("robots_learnable", "x_velocity_mean", lambda v: v[:5].mean())
+
+    def speed(x: float) -> str:
+        return f"{x:.2f}".replace("-", "−") if round(x, 2) != 0 else "0.00"
+
+    for env in ("GaeHumanoid-v0", "GaeTARS-v0"):
+        trained, random = velocity[(env, "GAETRPO lambda=0.96")], velocity[(env, "random policy")]
+        quoted = rf"to {speed(trained)} m/s on {env} \(random(?: policy)?: {speed(random)}\)"
+        assert re.search(quoted, text), quoted
+    assert np.mean(first[("GaeHumanoid-v0", "GAETRPO lambda=0.96")]) < 0  # "rises from below zero"
+
+
+def test_gradient_diagnostics():
+    text = bullet("Gradient diagnostics")
+    match = re.search(r"at the models' γ = ([\d.]+)", text)
+    assert match, "the bullet names the γ its numbers are for"
+    gamma = match.group(1)
+    with open(ROOT / "benchmarks" / "gradient_diagnostics" / "summary.csv", newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r["estimator"] == "gae" and float(r["gamma"]) == float(gamma)]
+    stat = {(r["env"], r["checkpoint"], float(r["lam"])): r for r in rows}
+    cases = sorted({key[:2] for key in stat})
+    falls = [float(stat[(*c, 1.0)]["rel_variance"]) / float(stat[(*c, 0.0)]["rel_variance"]) for c in cases]
+    assert len(cases) == 4 and f"falls {min(falls):.0f}–{max(falls):.0f}×" in text
+    for c in cases:  # "its bias rises"
+        assert float(stat[(*c, 0.0)]["rel_bias2"]) > float(stat[(*c, 1.0)]["rel_bias2"])
+    for env in {c[0] for c in cases}:  # "less so once the value function is better" (the late checkpoint)
+        assert float(stat[(env, "late", 0.9)]["rel_bias2"]) < float(stat[(env, "early", 0.9)]["rel_bias2"])
+
+
+# ----------------------------------------------------------------------------------------- the Gaits table
+
+GAIT_ROW = re.compile(r"^\| `(Gae\w+-v0)`, seed (\d+) \| ([^|]+) \| ([\d.]+) m/s \| ([^|]+) \| ([^|]+) \|$", re.M)
+
+
+def gait_evaluations() -> dict[tuple[str, int], dict[str, Any]]:
+    """(robot, seed) -> the ``eval.json`` of each committed gait run (the seed read from the command that trained it)."""
+    out = {}
+    for path in sorted((RESULTS / "gait").glob("Gae*-v0/**/eval.json")):
+        robot = path.relative_to(RESULTS / "gait").parts[0]
+        data = json.loads(path.read_text(encoding="utf-8"))
+        command = (path.parent / "command.txt").read_text(encoding="utf-8")
+        assert data["command"].strip() == command.strip() and f"--env {robot} " in command
+        seed = int(re.search(r"--seed (\d+)", command).group(1))
+        assert (robot, seed) not in out
+        config = (path.parent / "config.yml").read_text(encoding="utf-8")
+        data["n_timesteps"] = float(re.search(r"- n_timesteps\n\s+- ([\d.e+]+)", config).group(1))
+        out[(robot, seed)] = data
+    return out
+
+
+def test_gait_table():
+    text = section("### Gaits")
+    evaluations = gait_evaluations()
+    rows = GAIT_ROW.findall(text)
+    assert {(robot, int(seed)) for robot, seed, *_ in rows} == set(evaluations)  # every committed seed, no other
+    seeds = sorted({seed for _, seed in evaluations})
+    assert f"(seeds {', '.join(map(str, seeds[:-1]))} and {seeds[-1]};" in text
+    n_timesteps = {data["n_timesteps"] for data in evaluations.values()}
+    assert n_timesteps == {1e7} and "in 1e7 steps" in text
+    n_episodes = {len(data["episodes"]) for data in evaluations.values()}
+    assert len(n_episodes) == 1 and f"Deterministic evaluation, {n_episodes.pop()} episodes per seed" in text
+    dt = float(re.search(r"the control step is ([\d.]+) s", README).group(1))
+    targets = {
+        robot: tuple(map(float, m)) for robot, *m in re.findall(r"`(Gae\w+-v0)`.*≥ (\d+) steps at ≥ ([\d.]+) m/s", text)
+    }
+    assert set(targets) == {robot for robot, _ in evaluations}
+    for robot, seed, length, speed, verdict, gait in rows:
+        episodes = evaluations[(robot, int(seed))]["episodes"]
+        lengths = [e["length"] for e in episodes]
+        mean_length, mean_speed = float(np.mean(lengths)), float(np.mean([e["forward_speed"] for e in episodes]))
+        if min(lengths) == max(lengths):
+            assert length.strip() == f"{lengths[0]} (all {len(lengths)})", (robot, seed)
+        else:
+            assert length.strip() == f"{mean_length:.0f} ({min(lengths)}–{max(lengths)})", (robot, seed)
+        assert speed == f"{mean_speed:.2f}", (robot, seed)
+        check_verdict(verdict, mean_length, mean_speed, *targets[robot])
+        for seconds in re.findall(r"after ≈ ([\d.]+) s", gait):  # an episode's duration: length × control step
+            assert seconds == f"{mean_length * dt:.1f}", (robot, seed)
+        for low, high in re.findall(r"after (\d+)–(\d+) s", gait):
+            assert (int(low), int(high)) == (round(min(lengths) * dt), round(max(lengths) * dt)), (robot, seed)
+
+
+def check_verdict(verdict: str, length: float, speed: float, target_length: float, target_speed: float) -> None:
+    """The target column: "met", "missed", or which of length and speed is met or how many per cent short."""
+    length_ok, speed_ok = length >= target_length, speed >= target_speed
+    verdict = verdict.split(":")[-1].strip()
+    if verdict == "met":
+        assert length_ok and speed_ok
+        return
+    assert not (length_ok and speed_ok), verdict
+    if verdict == "missed":
+        return
+    for part in verdict.split(","):
+        what, _, state = part.strip().partition(" ")
+        reached, goal, ok = (length, target_length, length_ok) if what == "length" else (speed, target_speed, speed_ok)
+        assert what in ("length", "speed"), verdict
+        if state == "met":
+            assert ok, verdict
+        else:
+            assert not ok and state == f"{100 * (1 - reached / goal):.0f} % short", (verdict, reached, goal)
+
+
+def test_gait_verdicts():
+    """The rules of the target column, on made-up cases (1000 steps at 2 m/s meets ≥ 800 at ≥ 1.0, and so on)."""
+    check_verdict("≥ 800 steps at ≥ 1.0 m/s: met", 1000, 2.0, 800, 1.0)
+    check_verdict("length 20 % short", 640, 0.9, 800, 0.8)
+    check_verdict("length met, speed 15 % short", 900, 0.68, 800, 0.8)
+    for wrong in [("met", 640, 0.9), ("length 19 % short", 640, 0.9), ("missed", 900, 0.9), ("length met", 700, 0.5)]:
+        with pytest.raises(AssertionError):
+            check_verdict(wrong[0], wrong[1], wrong[2], 800, 0.8)
+
+
+# ----------------------------------------------------------------------------------------- numbers that are the code's
+
+
+def test_parameter_table_is_the_constructor():
+    """The README's table of GAETRPO's parameters: the signature's defaults, the critic's as ``critic_options`` fills them."""
+    import ast
+    import inspect
+
+    from sb3_gae import GAETRPO
+    from sb3_gae.common.validation import critic_options
+
+    signature = inspect.signature(GAETRPO).parameters
+    names = ("vf_target_kl", "vf_cg_max_steps", "vf_cg_damping", "batch_size", "n_critic_updates")
+    defaults = {name: p.default for name, p in signature.items()}
+    defaults.update(zip(names, critic_options("trust_region", None, None, None, None, None), strict=True))
+    table = re.findall(r"^\| ((?:`\w+`(?:, )?)+) \| ([^|]+) \|", section("## Use"), re.M)
+    seen, skipped = set(), []
+    for cell, values in table:
+        row = re.findall(r"`(\w+)`", cell)
+        try:
+            parsed = ast.literal_eval(f"({values.strip().strip('`')},)")
+        except (ValueError, SyntaxError):
+            skipped += row
+            continue
+        assert dict(zip(row, parsed, strict=True)) == {name: defaults[name] for name in row}, cell
+        seen |= set(row)
+    assert skipped == ["policy_kwargs"] and len(seen) >= 15  # the one row in words: the paper's networks
+
+
+def test_environment_table_is_the_envs():
+    import inspect
+
+    import gymnasium as gym
+
+    import gae_envs
+
+    rows = re.findall(r"^\| `(Gae\w+-v0)` \| [^|]+ \| ([^|]+) \| `([^`]+)` \| ([^|]+) \| [^|]+ < ([\d.]+) m \|$", README, re.M)
+    assert {row[0] for row in rows} == set(gae_envs.ENV_IDS)
+    for env_id, observation, action, reward, fall in rows:
+        env = gym.make(env_id)
+        unwrapped: Any = env.unwrapped
+        kwargs = {k: p.default for k, p in inspect.signature(type(unwrapped).__init__).parameters.items()}
+        n_obs, nq, nv = map(int, re.fullmatch(r"(\d+) = qpos (\d+) \+ qvel (\d+)", observation.strip()).groups())
+        assert (n_obs, nq, nv) == (env.observation_space.shape[0], unwrapped.model.nq, unwrapped.model.nv)
+        low, high, n_act = re.fullmatch(r"Box\((-?\d+), (\d+), \((\d+),\)\)", action).groups()
+        space = env.action_space
+        assert (float(low), float(high), int(n_act)) == (space.low.min(), space.high.max(), space.shape[0])
+        ctrl, impact, alive = re.fullmatch(r"v − ([\de.-]+)‖τ‖² − ([\de.-]+) e² \+ ([\d.]+)", reward.strip()).groups()
+        assert kwargs["forward_reward_weight"] == 1.0 and float(ctrl) == kwargs["ctrl_cost_weight"]
+        assert (float(impact), float(alive), float(fall)) == (
+            kwargs["impact_cost_weight"],
+            kwargs["alive_reward"],
+            kwargs["fall_threshold"],
+        )
+        assert f"the control step is {unwrapped.dt:g} s" in README
+        assert f"episodes are capped at\n{env.spec.max_episode_steps} steps" in README
+        env.close()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import torch as th
@@ -69,7 +70,7 @@ def run_gradient_diagnostics(
 
     if threads > 0:
         th.set_num_threads(threads)
-    env_kwargs = {"max_episode_steps": max_episode_steps} if max_episode_steps > 0 else {}
+    env_kwargs: dict[str, Any] = {"max_episode_steps": max_episode_steps} if max_episode_steps > 0 else {}
     vec_env: VecEnv = make_vec_env(lambda: gym.make(env_id, **env_kwargs), n_envs=n_envs, seed=seed)
     if vecnormalize:
         vec_env = VecNormalize.load(vecnormalize, vec_env)

@@ -4,7 +4,7 @@ Reward audit of the GAE robots (issue 13 item 1): per-step reward terms and retu
 For each robot and behaviour it runs episodes of at most 1000 steps (``gym.make``'s cap) from several
 seeds and reports the episode length, the mean forward velocity of the centre of mass, the mean per step
 of each of the four reward terms, and the undiscounted and discounted (γ = 0.99) returns, mean ± std
-over the seeds. Behaviours, all scripted here (no learned model):
+over the seeds. Behaviours, scripted here, and the learned gait:
 
 ``zero``
     zero action;
@@ -22,7 +22,10 @@ over the seeds. Behaviours, all scripted here (no learned model):
 ``gait``
     a hand-made forward-moving controller: PD tracking of an open-loop gait (humanoid: alternating hip
     pitch with knee lift, torso-pitch feedback; TARS: inner and outer block pairs swung in antiphase),
-    parameters found by a small random search for distance without falling (listed in ``GAITS``).
+    parameters found by a small random search for distance without falling (listed in ``GAITS``);
+``learned``
+    the committed gait of issue 13 (``--models``/<env id>/``model.zip`` with its ``vecnormalize.pkl``,
+    deterministic actions), when the folder has one.
 
 The per-run numbers go to ``--out/<label>.json``; the markdown tables of every JSON in ``--out`` go to
 ``--out/README.md``. Run once on the environments of a given version of the package and label it, e.g.
@@ -40,6 +43,7 @@ import argparse
 import glob
 import json
 import os
+import sys
 from collections.abc import Callable
 from typing import Any
 
@@ -47,6 +51,9 @@ import gymnasium as gym
 import numpy as np
 
 import gae_envs
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from render_previews import load_policy
 
 GAMMA = 0.99
 TERMS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive")
@@ -107,7 +114,16 @@ def gait_policy(env_id: str, params: list[float], nq: int, gear: np.ndarray, dt:
     return tars
 
 
-def behaviours(env_id: str, env: gym.Env, seed: int) -> dict[str, Policy]:
+def learned_policy(env: gym.Env, folder: str | None) -> Policy | None:
+    """The committed gait's deterministic policy (``folder/model.zip``, ``folder/vecnormalize.pkl``), if any."""
+    if folder is None or not os.path.isfile(os.path.join(folder, "model.zip")):
+        return None
+    stats = os.path.join(folder, "vecnormalize.pkl")
+    act = load_policy(os.path.join(folder, "model.zip"), stats if os.path.isfile(stats) else None, env)
+    return lambda obs, t: np.asarray(act(obs), dtype=np.float64)
+
+
+def behaviours(env_id: str, env: gym.Env, seed: int, models: str | None = None) -> dict[str, Policy]:
     raw: Any = env.unwrapped  # the MuJoCo env (model, dt)
     nq = raw.model.nq
     nu = raw.model.nu
@@ -127,6 +143,9 @@ def behaviours(env_id: str, env: gym.Env, seed: int) -> dict[str, Policy]:
     }
     if GAITS.get(env_id):
         policies["gait"] = gait_policy(env_id, GAITS[env_id], nq, gear, raw.dt)
+    learned = learned_policy(env, os.path.join(models, env_id) if models else None)
+    if learned is not None:
+        policies["learned"] = learned
     return policies
 
 
@@ -162,7 +181,7 @@ def run_episode(env: gym.Env, policy: Policy, seed: int) -> dict[str, Any]:
     }
 
 
-def audit(env_ids: list[str], seeds: list[int], label: str) -> dict[str, Any]:
+def audit(env_ids: list[str], seeds: list[int], label: str, models: str | None = None) -> dict[str, Any]:
     results: dict[str, Any] = {"label": label, "gamma": GAMMA, "seeds": seeds, "envs": {}}
     for env_id in env_ids:
         env = gym.make(env_id)
@@ -173,11 +192,11 @@ def audit(env_ids: list[str], seeds: list[int], label: str) -> dict[str, Any]:
         }
         coefficients["reset_noise_scale"] = getattr(raw, "reset_noise_scale", getattr(raw, "_reset_noise_scale", None))
         per_behaviour: dict[str, Any] = {}
-        names = list(behaviours(env_id, env, 0))
+        names = list(behaviours(env_id, env, 0, models))
         for name in names:
             runs = []
             for seed in seeds:
-                policy = behaviours(env_id, env, seed)[name]
+                policy = behaviours(env_id, env, seed, models)[name]
                 runs.append(run_episode(env, policy, seed))
             per_behaviour[name] = {"runs": runs}
         results["envs"][env_id] = {"coefficients": coefficients, "behaviours": per_behaviour}
@@ -237,9 +256,14 @@ def main() -> None:
     parser.add_argument("--label", default="new", help="name of this version of the environments (file name)")
     parser.add_argument("--source", default="this checkout", help="where this version of gae_envs comes from (for the report)")
     parser.add_argument("--out", default=os.path.join("benchmarks", "results", "reward_audit"))
+    parser.add_argument(
+        "--models",
+        default=os.path.join("benchmarks", "results", "gait"),
+        help="folder of <env id>/model.zip (+ vecnormalize.pkl): the learned gait's row; '' for none",
+    )
     args = parser.parse_args()
 
-    results = audit(args.envs, args.seeds, args.label)
+    results = audit(args.envs, args.seeds, args.label, args.models or None)
     results["source"] = args.source
     os.makedirs(args.out, exist_ok=True)
     with open(os.path.join(args.out, f"{args.label}.json"), "w") as f:

@@ -423,26 +423,15 @@ def _restore_evaluations(callback: EvalCallback, arrays: dict[str, np.ndarray]) 
 
 def activation(policy_kwargs: dict[str, Any]) -> type:
     """
-    The activation class a ``policy_kwargs`` mapping names by string (``"ReLU"``, ``"tanh"``...): looked up among
-    ``torch.nn``'s activation modules, never evaluated.
+    The activation class a ``policy_kwargs`` mapping names by string (``"ReLU"``, ``"tanh"``...), for every zoo
+    algorithm (SB3's own policies take classes only): :func:`sb3_gae.common.policies.activation_class`, never
+    evaluated.
 
-    :raises ValueError: on a name that is not one
+    :raises ValueError: on a name that is not one of :data:`sb3_gae.common.policies.ACTIVATIONS`
     """
-    from torch import nn
-    from torch.nn.modules import activation as activations
+    from sb3_gae.common.policies import activation_class
 
-    name = str(policy_kwargs["activation_fn"]).removeprefix("nn.")
-    known = {
-        n.lower(): cls
-        for n in dir(activations)
-        if isinstance(cls := getattr(activations, n), type)
-        and issubclass(cls, nn.Module)
-        and cls.__module__ == activations.__name__
-    }
-    cls = known.get(name.lower())
-    if cls is None:
-        raise ValueError(f"policy_kwargs.activation_fn: {name!r} is not a torch.nn activation; known: {sorted(known)}")
-    return cls
+    return activation_class(policy_kwargs["activation_fn"], "policy_kwargs.activation_fn")
 
 
 def run_dirs(folder: str, algo: str, env_id: str) -> list[str]:

@@ -142,7 +142,7 @@ def convert_gae_trpo_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
     :param sampled_params: the trial's parameters
     :return: GAETRPO keyword arguments
     """
-    from torch import nn
+    from sb3_gae.common.policies import activation_class
 
     params = dict(sampled_params)
     if "n_steps_pow" in params:
@@ -152,7 +152,7 @@ def convert_gae_trpo_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
         layers = NET_ARCH_CHOICES[params.pop("net_arch")]
         policy_kwargs["net_arch"] = {"pi": list(layers), "vf": list(layers)}
     if "activation_fn" in params:
-        policy_kwargs["activation_fn"] = {"relu": nn.ReLU, "tanh": nn.Tanh}[params.pop("activation_fn")]
+        policy_kwargs["activation_fn"] = activation_class(params.pop("activation_fn"))
     if policy_kwargs:
         params["policy_kwargs"] = policy_kwargs
     return params

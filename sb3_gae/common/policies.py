@@ -1,6 +1,7 @@
 """
 Policy utilities of GAETRPO's steps, below the algorithm: the per-state KL of the policy step, the split of an
-actor-critic's parameters into actor and critic, and the value function as a shaping potential.
+actor-critic's parameters into actor and critic, the value function as a shaping potential, and activation
+functions named as data (``activation_fn="tanh"``).
 """
 
 from __future__ import annotations
@@ -13,7 +14,40 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import nn
 
-__all__ = ["actor_critic_parameters", "every_kth", "per_state_kl", "value_potential"]
+__all__ = ["ACTIVATIONS", "activation_class", "actor_critic_parameters", "every_kth", "per_state_kl", "value_potential"]
+
+#: The activations a policy's ``activation_fn`` may name as a string: element-wise ``torch.nn`` modules built
+#: without arguments, by their class name in lower case (``"tanh"``, ``"relu"``, ``"leakyrelu"``...).
+ACTIVATIONS: dict[str, type[nn.Module]] = {
+    cls.__name__.lower(): cls
+    for cls in (
+        nn.CELU, nn.ELU, nn.GELU, nn.Hardswish, nn.Hardtanh, nn.LeakyReLU, nn.Mish, nn.ReLU, nn.ReLU6, nn.SELU,
+        nn.SiLU, nn.Sigmoid, nn.Softplus, nn.Softsign, nn.Tanh,
+    )
+}  # fmt: skip
+
+
+def activation_class(value: Any, name: str = "activation_fn") -> type[nn.Module]:
+    """
+    The activation module class that ``value`` names: an ``nn.Module`` subclass is returned as it is; a string is
+    one of :data:`ACTIVATIONS`, matched without regard to case, underscores or an ``nn.`` prefix (``"tanh"``,
+    ``"ReLU"``, ``"leaky_relu"``, ``"nn.ELU"``). Never evaluated as code.
+
+    :param value: a class or a name
+    :param name: the parameter's name, for the error message
+    :return: the class
+    :raises ValueError: naming ``name`` and the allowed names, for anything else
+    """
+    if isinstance(value, type) and issubclass(value, nn.Module):
+        return value
+    if isinstance(value, str):
+        cls = ACTIVATIONS.get(value.strip().removeprefix("nn.").replace("_", "").lower())
+        if cls is not None:
+            return cls
+    raise ValueError(
+        f"{name} must be an nn.Module class or one of the names {sorted(ACTIVATIONS)} "
+        f"(case, '_' and an 'nn.' prefix are ignored), got {value!r}"
+    )
 
 
 def per_state_kl(old: Distribution, new: Distribution) -> th.Tensor:

@@ -48,6 +48,7 @@ _RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
     "vf_target_kl": (0.0, MAX_TRUST_REGION, True, False, False),
     "cg_max_steps": (1, _INF, False, False, True),
     "vf_cg_max_steps": (1, _INF, False, False, True),
+    "vf_steps": (1, _INF, False, False, True),
     "batch_size": (1, _INF, False, False, True),
     "n_critic_updates": (1, _INF, False, False, True),
     "vf_lbfgs_max_iter": (1, _INF, False, False, True),

@@ -99,6 +99,10 @@ class GAETRPO(OnPolicyAlgorithm):
         trust-region critic only)
     :param vf_cg_max_steps: Maximum number of conjugate-gradient steps of the value step (default 15;
         trust-region critic only)
+    :param vf_steps: Constrained value steps per iteration (default 1, the paper's single step; trust-region
+        critic only): step j solves Eq. 26 again from the parameters step j − 1 reached, with the same σ² and ε,
+        so each step moves the predictions by at most ε (in Eq. 26's measure) from where it starts; the steps stop
+        at the first one the line search rejects. See docs/trust_region.md, "Several value steps"
     :param vf_cg_damping: Damping of the value step: the curvature is (JᵀJ/N + damping·I)/σ² (default 1e-3;
         trust-region critic only)
     :param vf_lbfgs_max_iter: Iterations of the L-BFGS critic
@@ -157,6 +161,7 @@ class GAETRPO(OnPolicyAlgorithm):
         vf_target_kl: float | None = None,
         vf_cg_max_steps: int | None = None,
         vf_cg_damping: float | None = None,
+        vf_steps: int | None = None,
         vf_lbfgs_max_iter: int = 25,
         normalize_advantage: bool = True,
         sub_sampling_factor: int = 1,
@@ -176,7 +181,9 @@ class GAETRPO(OnPolicyAlgorithm):
         monitor_wrapper: bool = True,
         _init_setup_model: bool = True,
     ):
-        trust_region_only = {"vf_target_kl": vf_target_kl, "vf_cg_max_steps": vf_cg_max_steps, "vf_cg_damping": vf_cg_damping}
+        trust_region_only = dict(
+            vf_target_kl=vf_target_kl, vf_cg_max_steps=vf_cg_max_steps, vf_cg_damping=vf_cg_damping, vf_steps=vf_steps
+        )
         if vf_optimizer != "trust_region":
             given = [name for name, value in trust_region_only.items() if value is not None]
             if given:
@@ -195,6 +202,7 @@ class GAETRPO(OnPolicyAlgorithm):
         vf_target_kl = 0.05 if vf_target_kl is None else vf_target_kl
         vf_cg_max_steps = 15 if vf_cg_max_steps is None else vf_cg_max_steps
         vf_cg_damping = 1e-3 if vf_cg_damping is None else vf_cg_damping
+        vf_steps = 1 if vf_steps is None else vf_steps
         batch_size = 128 if batch_size is None else batch_size
         n_critic_updates = 10 if n_critic_updates is None else n_critic_updates
         policy_kwargs = {**PAPER_POLICY_KWARGS, **(policy_kwargs or {})}
@@ -232,6 +240,7 @@ class GAETRPO(OnPolicyAlgorithm):
         self.vf_target_kl = vf_target_kl
         self.vf_cg_max_steps = vf_cg_max_steps
         self.vf_cg_damping = vf_cg_damping
+        self.vf_steps = vf_steps
         self.vf_optimizer = vf_optimizer
         self.vf_lbfgs_max_iter = vf_lbfgs_max_iter
         self.batch_size = batch_size
@@ -356,17 +365,41 @@ class GAETRPO(OnPolicyAlgorithm):
     def _value_step(
         self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor
     ) -> tuple[TrustRegionResult, float]:
-        params = self._critic_params
+        """
+        ``vf_steps`` steps of Eq. 26 with V_old's σ², each from where the last ended (its V_φold), up to the first
+        rejected one. :return: one result for them all (constraint: the whole move from V_old), and σ²
+        """
         sigma2 = _sigma2(values_old, targets)
+        steps = [self._constrained_value_step(observations, targets, values_old, sigma2)]
+        while steps[-1].accepted and len(steps) < self.vf_steps:
+            with th.no_grad():
+                anchor = self.policy.predict_values(observations).flatten()
+            steps.append(self._constrained_value_step(observations, targets, anchor, sigma2))
+        accepted = [result for result in steps if result.accepted]
+        self.logger.record("train/vf_steps_taken", len(accepted))
+        if self.vf_steps == 1:
+            return steps[0], sigma2
+        first, last = steps[0], (accepted or steps)[-1]
+        with th.no_grad():
+            moved = float(th.mean((self.policy.predict_values(observations).flatten() - values_old) ** 2)) / (2 * sigma2)
+        combined = TrustRegionResult(
+            first.accepted, first.reason, first.objective_before, last.objective_after, moved if accepted else 0.0,
+            sum(r.line_search_steps for r in steps), last.step_fraction, last.cg_residual,
+            sum(r.cg_iterations for r in steps), last.quadratic_constraint, first.detail,
+        )  # fmt: skip
+        return combined, sigma2
+
+    def _constrained_value_step(
+        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor, sigma2: float
+    ) -> TrustRegionResult:
+        """One step of Eq. 26 from the current parameters: V_φold = ``values_old``, σ² given."""
+        params = self._critic_params
         with th.no_grad():
             # the loss where the step starts: σ² itself unless a shared features extractor moved with the policy
             values_now = self.policy.predict_values(observations).flatten()
             loss_before = float(th.mean((values_now.double() - targets.double()) ** 2))
         if not sigma2 > 1e-12 * max(1.0, float(th.mean(targets.double() ** 2))):
-            return (
-                TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan")),
-                sigma2,
-            )
+            return TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan"))
 
         targets64 = targets.double()
 
@@ -386,7 +419,7 @@ class GAETRPO(OnPolicyAlgorithm):
             values = self.policy.predict_values(curvature_observations).flatten()
         gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
 
-        result = trust_region_step(
+        return trust_region_step(
             params,
             gradient.detach(),
             gauss_newton_product,
@@ -400,7 +433,6 @@ class GAETRPO(OnPolicyAlgorithm):
             # the loss is quadratic in V: its Gauss–Newton Hessian is 2σ² H (Eq. 26's curvature)
             objective_curvature_scale=2.0 * sigma2,
         )
-        return result, sigma2
 
     def _regression_value_step(
         self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor

@@ -37,6 +37,7 @@ GRID_KEYS = {
     "eval",
     "summary_metric",
     "checkpoint_freq",
+    "baseline",
 }
 VARIANT_KEYS = {"label", "algo", "params"}
 #: zoo keys whose value would name code to import (wrappers, callbacks) or a string rl-zoo3 evaluates
@@ -103,6 +104,11 @@ def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
             except ZooConfigError as err:
                 raise ValueError(f"{path}: variants[{i}].algo: {err}") from None
         _check_params(f"{path}: variants[{i}].params", variant.get("params") or {})
+    labels = [str(variant["label"]) for variant in grid["variants"]]
+    if len(set(labels)) != len(labels):
+        raise ValueError(f"{path}: variant labels must be unique, got {labels}")
+    if "baseline" in grid and grid["baseline"] not in labels:
+        raise ValueError(f"{path}: baseline must be one of the variant labels {labels}, got {grid['baseline']!r}")
     _check_data(f"{path}: env_kwargs", grid.get("env_kwargs") or {})
     _check_data(f"{path}: eval", grid.get("eval") or {})
     return grid

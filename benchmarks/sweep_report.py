@@ -81,6 +81,55 @@ def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: st
     return rows
 
 
+def baseline_differences(rows: list[dict[str, Any]], baseline: str) -> list[dict[str, Any]]:
+    """
+    Per env, every other variant's final return and area under the curve minus the baseline variant's, with the
+    standard error of the difference (the two s.e. in quadrature: independent runs), sorted by the change in final
+    return, most negative first; and its wall time per run as a multiple of the baseline's.
+    """
+    out = []
+    for env in sorted({r["env"] for r in rows}):
+        base = next((r for r in rows if r["env"] == env and r["label"] == baseline), None)
+        if base is None:
+            continue
+        diffs = [
+            {
+                "env": env,
+                "label": r["label"],
+                "seeds": r["seeds"],
+                "final_diff": r["final_return_mean"] - base["final_return_mean"],
+                "final_diff_se": float(np.hypot(r["final_return_se"], base["final_return_se"])),
+                "auc_diff": r["auc_mean"] - base["auc_mean"],
+                "auc_diff_se": float(np.hypot(r["auc_se"], base["auc_se"])),
+                "wall_ratio": r["wall_s_mean"] / base["wall_s_mean"],
+            }
+            for r in rows
+            if r["env"] == env and r["label"] != baseline
+        ]
+        out += sorted(diffs, key=lambda d: (np.isnan(d["final_diff"]), d["final_diff"]))
+    return out
+
+
+def _baseline_lines(rows: list[dict[str, Any]], baseline: str) -> list[str]:
+    diffs = baseline_differences(rows, baseline)
+    if not diffs:
+        return []
+    lines = [
+        "",
+        f"Each variant minus the baseline `{baseline}` (negative: the change costs return), most costly first; "
+        "± is the standard error of the difference.",
+        "",
+        "| env | variant | seeds | Δ final (± s.e.) | Δ area under curve (± s.e.) | wall time × baseline |",
+        "|---|---|---|---|---|---|",
+    ]
+    for d in diffs:
+        lines.append(
+            f"| {d['env']} | {d['label']} | {d['seeds']} | {d['final_diff']:+.1f} ± {d['final_diff_se']:.1f} "
+            f"| {d['auc_diff']:+.1f} ± {d['auc_diff_se']:.1f} | {d['wall_ratio']:.2f} |"
+        )
+    return lines
+
+
 def _series(run: dict[str, Any], key: str) -> np.ndarray:
     if key == "cost":  # the paper's axis: cost = −return
         return -np.array([row["return_mean"] for row in run["curve"]], dtype=float)
@@ -201,6 +250,8 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
             f"| {r['final_return_mean']:.1f} ± {r['final_return_std']:.1f} | {r['auc_mean']:.1f} ± {r['auc_se']:.1f} "
             f"| {r['wall_s_mean']:.0f} |"
         )
+    if grid.get("baseline"):
+        lines += _baseline_lines(rows, str(grid["baseline"]))
     lines += ["", *lambda_verdicts(rows)]
     table = "\n".join(lines)
     (out / "summary.md").write_text(table + "\n")

@@ -1,0 +1,231 @@
+"""The MuJoCo ablation grid (issue 15) is what it claims, and the report's table of differences from a baseline."""
+
+import argparse
+import inspect
+import math
+import os
+
+import numpy as np
+import pytest
+import torch as th
+import yaml
+from gymnasium import spaces
+from sb3_contrib import TRPO
+from stable_baselines3.common.buffers import RolloutBuffer
+
+from sb3_gae import GAETRPO, LambdaReturnRolloutBuffer
+from sb3_gae.gae_trpo.gae_trpo import PAPER_POLICY_KWARGS
+from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
+
+# isort: off
+from sweep_helpers import SWEEP  # puts benchmarks/ on sys.path
+from sweep_grid import cells, load_grid, zoo_entry
+from sweep_report import baseline_differences
+
+# isort: on
+
+GRIDS = os.path.join(os.path.dirname(SWEEP), "grids")
+ENVS = ["Hopper-v5", "Walker2d-v5"]
+BASE = "base: TRPO settings"
+ADAM_KEYS = {"n_critic_updates", "batch_size", "learning_rate"}  # sb3-contrib TRPO's critic
+# arguments shared by TRPO and GAETRPO that do not configure training (or are compared otherwise)
+NOT_COMPARED = {"policy", "env", "policy_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs", "seed", "device",
+                "verbose", "tensorboard_log", "_init_setup_model"}  # fmt: skip
+
+
+def grid():
+    return load_grid(os.path.join(GRIDS, "mujoco_ablation.yml"))
+
+
+def variants():
+    return {v["label"]: v for v in grid()["variants"]}
+
+
+def zoo(algo: str, env: str) -> dict:
+    return dict(load_hyperparams_file(hyperparams_dir() / f"{algo}.yml")[env])
+
+
+def flat(params: dict, prefix: str = "") -> dict:
+    """Nested mappings as dotted keys (``policy_kwargs.net_arch.pi``)."""
+    out = {}
+    for key, value in params.items():
+        if isinstance(value, dict):
+            out.update(flat(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def defaults(cls) -> dict:
+    return {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items() if p.default is not p.empty}
+
+
+def test_grid_protocol_is_the_peers_one():
+    ablation = grid()
+    with open(os.path.join(GRIDS, "peers_mujoco.yml"), encoding="utf-8") as handle:
+        peers = yaml.safe_load(handle)
+    assert ablation["envs"] == ENVS and ablation["n_timesteps"] == 1_000_000 and ablation["seeds"] == [0, 1, 2]
+    assert ablation["eval"] == peers["eval"] and ablation["summary_metric"] == peers["summary_metric"] == "eval_return_mean"
+    assert ablation["baseline"] == BASE
+    planned = cells(ablation)
+    assert len({c.cell_id for c in planned}) == len(planned) == 2 * 3 * len(ablation["variants"])
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_base_is_the_zoo_trpo_entry_run_by_gaetrpo(env):
+    base, trpo = variants()[BASE]["params"], zoo("trpo", env)
+    assert variants()[BASE]["algo"] == "gae_trpo"
+    for key, value in trpo.items():
+        if key not in {"n_timesteps", "callback", "policy"}:  # the grid's budget; the dashboard; MlpPolicy both
+            assert base[key] == value, key
+    # what the zoo entry leaves to TRPO's defaults, the base gives GAETRPO explicitly or shares as a default
+    trpo_defaults, gaetrpo_defaults = defaults(TRPO), defaults(GAETRPO)
+    for key in (set(trpo_defaults) & set(gaetrpo_defaults)) - NOT_COMPARED:
+        ours = base.get(key, gaetrpo_defaults[key])
+        theirs = trpo.get(key, trpo_defaults[key])
+        assert ours == theirs, f"{key}: base {ours!r}, zoo TRPO {theirs!r}"
+    # TRPO's critic and its λ-return targets
+    assert base["vf_optimizer"] == "adam" and base["vf_lambda"] == base["gae_lambda"] == 0.95
+    # SB3's default network, the one TRPO builds: same modules, same shapes, same initial log-std
+    ours = GAETRPO("MlpPolicy", env, policy_kwargs=base["policy_kwargs"], seed=0).policy
+    theirs = TRPO("MlpPolicy", env, seed=0).policy
+    layers = ("mlp_extractor", "action_net", "value_net")
+    assert [(n, type(m)) for n, m in ours.named_modules() if n.startswith(layers)] == [
+        (n, type(m)) for n, m in theirs.named_modules() if n.startswith(layers)
+    ]
+    # TRPO shares its features extractor, GAETRPO keeps the paper's two: a Flatten without parameters either way
+    assert not any(n.startswith(("features_extractor", "vf_features_extractor")) for n, _ in ours.named_parameters())
+    assert {n: p.shape for n, p in ours.named_parameters()} == {n: p.shape for n, p in theirs.named_parameters()}
+    assert th.equal(ours.log_std, theirs.log_std)
+
+
+def test_base_targets_are_trpos_lambda_returns():
+    """GAETRPO's targets at λ_v = λ are SB3's RolloutBuffer returns (GAE advantages + V_old), as TRPO fits."""
+    base = variants()[BASE]["params"]
+    rng = np.random.default_rng(0)
+    n_steps, n_envs = 64, 2
+    rewards, values = rng.normal(size=(2, n_steps, n_envs)).astype(np.float32)
+    starts = (rng.random((n_steps, n_envs)) < 0.1).astype(np.float32)
+    last_values, dones = rng.normal(size=n_envs).astype(np.float32), np.array([0.0, 1.0], dtype=np.float32)
+    buffers = []
+    for cls, extra in ((RolloutBuffer, {}), (LambdaReturnRolloutBuffer, {"vf_lambda": base["vf_lambda"]})):
+        buffer = cls(n_steps, spaces.Box(-1, 1, (1,)), spaces.Box(-1, 1, (1,)), "cpu", gae_lambda=base["gae_lambda"],
+                     gamma=base["gamma"], n_envs=n_envs, **extra)  # fmt: skip
+        for t in range(n_steps):
+            buffer.add(np.zeros((n_envs, 1)), np.zeros((n_envs, 1)), rewards[t], starts[t], th.as_tensor(values[t]),
+                       th.zeros(n_envs))  # fmt: skip
+        buffer.compute_returns_and_advantage(th.as_tensor(last_values), dones)
+        buffers.append(buffer)
+    np.testing.assert_allclose(buffers[1].returns, buffers[0].returns, rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(buffers[1].advantages, buffers[0].advantages, rtol=1e-6, atol=1e-6)
+
+
+# label: (the keys it sets, the base keys it drops); each value is GAETRPO's entry's (checked below)
+CHANGES = {
+    "critic: lbfgs": ({"vf_optimizer": "lbfgs"}, ADAM_KEYS),
+    "critic: trust region eps=0.05": ({"vf_optimizer": "trust_region", "vf_target_kl": 0.05}, ADAM_KEYS),
+    "critic: trust region eps=0.2": ({"vf_optimizer": "trust_region", "vf_target_kl": 0.2}, ADAM_KEYS),
+    "critic: trust region eps=0.05, 5 steps": (
+        {"vf_optimizer": "trust_region", "vf_target_kl": 0.05, "vf_steps": 5}, ADAM_KEYS),
+    "gae_lambda=0.98": ({"gae_lambda": 0.98}, set()),
+    "vf_lambda=1.0": ({"vf_lambda": 1.0}, set()),
+    "net 50x50": ({"policy_kwargs.net_arch.pi": [50, 50], "policy_kwargs.net_arch.vf": [50, 50]}, set()),
+    "activation relu": ({"policy_kwargs.activation_fn": "relu"}, set()),
+    "log_std_init=-0.5": ({"policy_kwargs.log_std_init": -0.5}, set()),
+    "cg_max_steps=15": ({"cg_max_steps": 15}, set()),
+}  # fmt: skip
+
+
+def test_each_variant_differs_from_the_base_in_exactly_what_it_names():
+    grid_variants = variants()
+    assert set(grid_variants) == {BASE, *CHANGES, "TRPO (zoo)", "GAETRPO (zoo)"}
+    base = flat(grid_variants[BASE]["params"])
+    for label, (sets, drops) in CHANGES.items():
+        variant = grid_variants[label]
+        assert variant["algo"] == "gae_trpo"
+        params = flat(variant["params"])
+        expected = {k: v for k, v in base.items() if k not in drops} | sets
+        assert params == expected, label
+    assert "params" not in grid_variants["TRPO (zoo)"] and grid_variants["TRPO (zoo)"]["algo"] == "zoo:trpo"
+    assert "params" not in grid_variants["GAETRPO (zoo)"] and grid_variants["GAETRPO (zoo)"]["algo"] == "zoo:gae_trpo"
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_the_changes_go_toward_the_gaetrpo_entry(env):
+    """Each changed value is the GAETRPO entry's (the entry's key, else GAETRPO's default, else the paper's net)."""
+    entry, gaetrpo_defaults = zoo("gae_trpo", env), defaults(GAETRPO)
+
+    def effective(key):
+        return entry.get(key, gaetrpo_defaults[key])
+
+    assert effective("vf_optimizer") == "trust_region" and effective("vf_target_kl") == 0.05
+    assert effective("gae_lambda") == 0.98 and effective("vf_lambda") == 1.0 and effective("cg_max_steps") == 15
+    assert "policy_kwargs" not in entry  # the paper's network, GAETRPO's default
+    assert PAPER_POLICY_KWARGS["net_arch"] == {"pi": [50, 50], "vf": [50, 50]}
+    assert PAPER_POLICY_KWARGS["activation_fn"] is th.nn.ReLU
+    # the entry's batch, normalization and δ are the base's: no variant needed for them
+    base = variants()[BASE]["params"]
+    for key in ("n_envs", "n_steps", "normalize", "gamma"):
+        assert entry[key] == base[key], key
+    assert effective("target_kl") == base["target_kl"] and effective("cg_damping") == base["cg_damping"]
+
+
+def test_every_cell_builds_its_model_through_sb3_gae_train(tmp_path):
+    """Each (env, variant)'s generated zoo entry builds the model it names with sb3-gae train's manager."""
+    from sb3_gae.checkpoints import ResumableExperimentManager
+    from sb3_gae.zoo import register
+
+    register()
+    for cell in (c for c in cells(grid()) if c.seed == 0):
+        conf = tmp_path / f"{cell.cell_id}.yml"
+        conf.write_text(yaml.safe_dump({cell.env: zoo_entry(cell)}))
+        algo = cell.algo.removeprefix("zoo:")
+        manager = ResumableExperimentManager(argparse.Namespace(), algo, cell.env, str(tmp_path / cell.cell_id),
+                                             eval_freq=-1, config=str(conf), verbose=0, seed=0)  # fmt: skip
+        model, _ = manager.setup_experiment()
+        try:
+            assert type(model) is (TRPO if algo == "trpo" else GAETRPO)
+            for key in ("gae_lambda", "vf_lambda", "vf_optimizer", "vf_target_kl", "vf_steps", "cg_max_steps"):
+                if key in cell.params:
+                    assert getattr(model, key) == cell.params[key], (cell.label, key)
+            kwargs = cell.params.get("policy_kwargs")
+            if kwargs:
+                hidden = [type(m) for m in model.policy.mlp_extractor.policy_net if not isinstance(m, th.nn.Linear)]
+                assert hidden == [{"tanh": th.nn.Tanh, "relu": th.nn.ReLU}[kwargs["activation_fn"]]] * 2
+                assert th.all(model.policy.log_std.detach() == kwargs["log_std_init"])
+        finally:
+            model.env.close()
+
+
+def _row(env, label, final, final_se, auc, auc_se, wall):
+    return {"env": env, "label": label, "seeds": 3, "final_return_mean": final, "final_return_se": final_se,
+            "auc_mean": auc, "auc_se": auc_se, "wall_s_mean": wall}  # fmt: skip
+
+
+def test_baseline_differences_sorted_most_costly_first():
+    rows = [
+        _row("A", "base", 100.0, 3.0, 50.0, 1.0, 10.0),
+        _row("A", "x", 130.0, 4.0, 40.0, 2.0, 20.0),
+        _row("A", "y", 60.0, 0.0, 55.0, 1.0, 5.0),
+        _row("B", "x", 1.0, 1.0, 1.0, 1.0, 1.0),  # no baseline for B: left out
+    ]
+    diffs = baseline_differences(rows, "base")
+    assert [(d["env"], d["label"]) for d in diffs] == [("A", "y"), ("A", "x")]
+    y, x = diffs
+    assert y["final_diff"] == -40.0 and y["final_diff_se"] == 3.0 and y["auc_diff"] == 5.0
+    assert x["final_diff"] == 30.0 and x["final_diff_se"] == 5.0  # √(4² + 3²)
+    assert x["auc_diff_se"] == pytest.approx(math.sqrt(5.0)) and x["wall_ratio"] == 2.0 and y["wall_ratio"] == 0.5
+
+
+@pytest.mark.parametrize(
+    ("variants_yaml", "extra", "match"),
+    [
+        ("[{label: a, algo: gae_trpo}, {label: a, algo: gae_trpo}]", "", "labels must be unique"),
+        ("[{label: a, algo: gae_trpo}]", "baseline: b\n", "baseline must be one of the variant labels"),
+    ],
+)
+def test_grid_labels_and_baseline_checked(tmp_path, variants_yaml, extra, match):
+    path = tmp_path / "g.yml"
+    path.write_text(f"envs: [CartPole-v1]\nn_timesteps: 64\n{extra}variants: {variants_yaml}\n")
+    with pytest.raises(ValueError, match=match):
+        load_grid(path)

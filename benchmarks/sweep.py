@@ -27,6 +27,7 @@ Grid files are YAML, read with ``yaml.safe_load``; keys are identifiers and valu
     n_timesteps: 50000
     seeds: 21                    # or a list
     checkpoint_freq: 100000      # steps between checkpoints of a cell (default 100 000)
+    baseline: "lambda=0.96"      # optional: the report adds each variant minus this one (labels are unique)
     variants:
       - {label: "lambda=0.96", algo: gae_trpo, params: {gae_lambda: 0.96, n_steps: 1000}}
       - {label: "GAETRPO (zoo)", algo: "zoo:gae_trpo"}       # the zoo's entry for the env, plus params

@@ -14,7 +14,9 @@
 # - log-std: the GAETRPO -v5 entries keep SB3's log-std 0 (the base's); −0.5 is what its paper-robot entries use.
 # 1M steps, 3 seeds; a deterministic evaluation of 5 episodes every 25 000 steps, as peers_mujoco.yml.
 #   python benchmarks/sweep.py run benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --workers 2
-#   python benchmarks/sweep.py report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation
+#   python benchmarks/sweep.py report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation \
+#       --metrics eval_return_mean --x timesteps
+# `baseline` adds the report's table of each variant minus the base, most costly first.
 name: mujoco_ablation
 envs: [Hopper-v5, Walker2d-v5]
 n_timesteps: 1000000

@@ -31,6 +31,8 @@ Grid files are YAML, read with ``yaml.safe_load``; keys are identifiers and valu
     variants:
       - {label: "lambda=0.96", algo: gae_trpo, params: {gae_lambda: 0.96, n_steps: 1000}}
       - {label: "GAETRPO (zoo)", algo: "zoo:gae_trpo"}       # the zoo's entry for the env, plus params
+      # env_params: for some envs, parameters on top of params (a cell's params are the merged ones)
+      - {label: "delta=0.02", algo: gae_trpo, params: {n_steps: 1000}, env_params: {CartPole-v1: {target_kl: 0.02}}}
 """
 
 from __future__ import annotations

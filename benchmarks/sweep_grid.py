@@ -39,7 +39,7 @@ GRID_KEYS = {
     "checkpoint_freq",
     "baseline",
 }
-VARIANT_KEYS = {"label", "algo", "params"}
+VARIANT_KEYS = {"label", "algo", "params", "env_params"}
 #: zoo keys whose value would name code to import (wrappers, callbacks) or a string rl-zoo3 evaluates
 CODE_KEYS = {"env_wrapper", "vec_env_wrapper", "callback", "replay_buffer_class"}
 EVALUATED_KEYS = {"policy_kwargs", "replay_buffer_kwargs", "monitor_kwargs", "normalize"}
@@ -74,6 +74,16 @@ def _check_params(where: str, params: Any) -> None:
             raise ValueError(f"{where}.policy: a policy alias such as 'MlpPolicy', got {value!r}")
 
 
+def _check_env_params(where: str, env_params: Any, envs: list[str]) -> None:
+    """``env_params``: for some of the grid's envs, parameters on top of ``params`` (checked as ``params``)."""
+    if not isinstance(env_params, dict):
+        raise ValueError(f"{where}: a mapping from env ids to params, got {env_params!r}")
+    for env, params in env_params.items():
+        if env not in envs:
+            raise ValueError(f"{where}: {env!r} is not one of the grid's envs {envs}")
+        _check_params(f"{where}.{env}", params)
+
+
 def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     Read a grid file with ``yaml.safe_load`` and check it is data only.
@@ -95,7 +105,9 @@ def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
     for i, variant in enumerate(grid["variants"]):
         bad = set(variant) - VARIANT_KEYS
         if bad or "algo" not in variant or "label" not in variant:
-            raise ValueError(f"{path}: variants[{i}] needs 'label' and 'algo' (and optional 'params'), got {sorted(variant)}")
+            raise ValueError(
+                f"{path}: variants[{i}] needs 'label' and 'algo' (and optional 'params', 'env_params'), got {sorted(variant)}"
+            )
         if not re.fullmatch(r"(zoo:)?[A-Za-z_][A-Za-z0-9_]*", str(variant["algo"])):
             raise ValueError(f"{path}: variants[{i}].algo must be an algorithm name, got {variant['algo']!r}")
         if variant["algo"] != "random":  # the uniform-random baseline is the one name outside the registry
@@ -104,6 +116,7 @@ def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
             except ZooConfigError as err:
                 raise ValueError(f"{path}: variants[{i}].algo: {err}") from None
         _check_params(f"{path}: variants[{i}].params", variant.get("params") or {})
+        _check_env_params(f"{path}: variants[{i}].env_params", variant.get("env_params") or {}, grid["envs"])
     labels = [str(variant["label"]) for variant in grid["variants"]]
     if len(set(labels)) != len(labels):
         raise ValueError(f"{path}: variant labels must be unique, got {labels}")
@@ -158,7 +171,7 @@ def cells(grid: dict[str, Any]) -> list[Cell]:
             env=env,
             label=v["label"],
             algo=v["algo"],
-            params=dict(v.get("params") or {}),
+            params={**(v.get("params") or {}), **((v.get("env_params") or {}).get(env) or {})},
             seed=seed,
             n_timesteps=int(grid["n_timesteps"]),
             n_envs=None if n_envs is None else int(n_envs),

@@ -12,6 +12,7 @@ import yaml
 from gymnasium import spaces
 from sb3_contrib import TRPO
 from stable_baselines3.common.buffers import RolloutBuffer
+from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_gae import GAETRPO, LambdaReturnRolloutBuffer
 from sb3_gae.gae_trpo.gae_trpo import PAPER_POLICY_KWARGS
@@ -39,6 +40,19 @@ def grid():
 
 def variants():
     return {v["label"]: v for v in grid()["variants"]}
+
+
+def params_of(label: str, env: str) -> dict:
+    """A variant's parameters on one env (``params`` with its ``env_params`` on top), as the sweep's cells have them."""
+    (cell,) = [c for c in cells(grid()) if c.label == label and c.env == env and c.seed == 0]
+    return cell.params
+
+
+def action_dims(env: str) -> int:
+    import gymnasium as gym
+
+    with gym.make(env) as made:
+        return int(np.prod(made.action_space.shape))
 
 
 def zoo(algo: str, env: str) -> dict:
@@ -71,19 +85,23 @@ def test_grid_protocol_is_the_peers_one():
     assert len({c.cell_id for c in planned}) == len(planned) == 2 * 3 * len(ablation["variants"])
 
 
+# sb3-contrib's TRPO bounds the KL averaged over action dimensions, GAETRPO the summed KL: same step at d × δ, d × damping
+PER_ACTION_DIMENSION = {"target_kl", "cg_damping"}
+
+
 @pytest.mark.parametrize("env", ENVS)
 def test_base_is_the_zoo_trpo_entry_run_by_gaetrpo(env):
-    base, trpo = variants()[BASE]["params"], zoo("trpo", env)
+    base, trpo = params_of(BASE, env), zoo("trpo", env)
     assert variants()[BASE]["algo"] == "gae_trpo"
+    trpo_defaults, gaetrpo_defaults = defaults(TRPO), defaults(GAETRPO)
     for key, value in trpo.items():
-        if key not in {"n_timesteps", "callback", "policy"}:  # the grid's budget; the dashboard; MlpPolicy both
+        if key not in {"n_timesteps", "callback", "policy"} | PER_ACTION_DIMENSION:  # budget; dashboard; MlpPolicy
             assert base[key] == value, key
     # what the zoo entry leaves to TRPO's defaults, the base gives GAETRPO explicitly or shares as a default
-    trpo_defaults, gaetrpo_defaults = defaults(TRPO), defaults(GAETRPO)
     for key in (set(trpo_defaults) & set(gaetrpo_defaults)) - NOT_COMPARED:
         ours = base.get(key, gaetrpo_defaults[key])
-        theirs = trpo.get(key, trpo_defaults[key])
-        assert ours == theirs, f"{key}: base {ours!r}, zoo TRPO {theirs!r}"
+        theirs = trpo.get(key, trpo_defaults[key]) * (action_dims(env) if key in PER_ACTION_DIMENSION else 1)
+        assert ours == pytest.approx(theirs, rel=1e-12), f"{key}: base {ours!r}, zoo TRPO {theirs!r}"
     # TRPO's critic and its λ-return targets
     assert base["vf_optimizer"] == "adam" and base["vf_lambda"] == base["gae_lambda"] == 0.95
     # SB3's default network, the one TRPO builds: same modules, same shapes, same initial log-std
@@ -99,9 +117,33 @@ def test_base_is_the_zoo_trpo_entry_run_by_gaetrpo(env):
     assert th.equal(ours.log_std, theirs.log_std)
 
 
+@pytest.mark.parametrize("env", ENVS)
+def test_base_takes_trpos_steps(env):
+    """One iteration of the base (GAETRPO) and of the zoo TRPO from the same seed: the same parameters after it."""
+    base, trpo = params_of(BASE, env), zoo("trpo", env)
+    ignore = {"n_timesteps", "callback", "policy", "normalize", "n_envs"}  # the manager's keys (VecNormalize off here)
+    small = {"n_steps": 256}  # any batch: the steps agree for each
+    models = []
+    for cls, kwargs in (
+        (TRPO, {k: v for k, v in trpo.items() if k not in ignore} | small),
+        (GAETRPO, {k: v for k, v in base.items() if k not in ignore} | small),
+    ):
+        model = cls("MlpPolicy", make_vec_env(env, n_envs=base["n_envs"], seed=0), seed=0, **kwargs)
+        model.learn(256 * base["n_envs"])  # built and trained in turn: each starts from its own seeding
+        models.append(model)
+    theirs, ours = models
+    for (name, a), (_, b) in zip(theirs.policy.named_parameters(), ours.policy.named_parameters(), strict=True):
+        np.testing.assert_allclose(b.detach().numpy(), a.detach().numpy(), atol=2e-5, err_msg=name)
+    # the same step measured both ways: TRPO's mean over action dimensions is GAETRPO's sum over them / d (up to
+    # the KL's direction, KL(π‖π_old) there and KL(π_old‖π) here, equal to second order)
+    kl_mean = theirs.logger.name_to_value["train/kl_divergence_loss"]
+    kl_sum = ours.logger.name_to_value["train/kl_divergence_loss"]
+    assert kl_sum == pytest.approx(action_dims(env) * kl_mean, rel=0.05) and kl_sum > 0.5 * base["target_kl"]
+
+
 def test_base_targets_are_trpos_lambda_returns():
     """GAETRPO's targets at λ_v = λ are SB3's RolloutBuffer returns (GAE advantages + V_old), as TRPO fits."""
-    base = variants()[BASE]["params"]
+    base = params_of(BASE, ENVS[0])
     rng = np.random.default_rng(0)
     n_steps, n_envs = 64, 2
     rewards, values = rng.normal(size=(2, n_steps, n_envs)).astype(np.float32)
@@ -133,19 +175,20 @@ CHANGES = {
     "activation relu": ({"policy_kwargs.activation_fn": "relu"}, set()),
     "log_std_init=-0.5": ({"policy_kwargs.log_std_init": -0.5}, set()),
     "cg_max_steps=15": ({"cg_max_steps": 15}, set()),
+    "target_kl=0.01 (summed KL)": ({"target_kl": 0.01}, set()),
+    "cg_damping=0.1 (summed KL)": ({"cg_damping": 0.1}, set()),
 }  # fmt: skip
 
 
-def test_each_variant_differs_from_the_base_in_exactly_what_it_names():
+@pytest.mark.parametrize("env", ENVS)
+def test_each_variant_differs_from_the_base_in_exactly_what_it_names(env):
     grid_variants = variants()
     assert set(grid_variants) == {BASE, *CHANGES, "TRPO (zoo)", "GAETRPO (zoo)"}
-    base = flat(grid_variants[BASE]["params"])
+    base = flat(params_of(BASE, env))
     for label, (sets, drops) in CHANGES.items():
-        variant = grid_variants[label]
-        assert variant["algo"] == "gae_trpo"
-        params = flat(variant["params"])
+        assert grid_variants[label]["algo"] == "gae_trpo"
         expected = {k: v for k, v in base.items() if k not in drops} | sets
-        assert params == expected, label
+        assert flat(params_of(label, env)) == expected, label
     assert "params" not in grid_variants["TRPO (zoo)"] and grid_variants["TRPO (zoo)"]["algo"] == "zoo:trpo"
     assert "params" not in grid_variants["GAETRPO (zoo)"] and grid_variants["GAETRPO (zoo)"]["algo"] == "zoo:gae_trpo"
 
@@ -163,11 +206,11 @@ def test_the_changes_go_toward_the_gaetrpo_entry(env):
     assert "policy_kwargs" not in entry  # the paper's network, GAETRPO's default
     assert PAPER_POLICY_KWARGS["net_arch"] == {"pi": [50, 50], "vf": [50, 50]}
     assert PAPER_POLICY_KWARGS["activation_fn"] is th.nn.ReLU
-    # the entry's batch, normalization and δ are the base's: no variant needed for them
-    base = variants()[BASE]["params"]
+    assert effective("target_kl") == 0.01 and effective("cg_damping") == 0.1  # on the summed KL
+    # the entry's batch and normalization are the base's: no variant needed for them
+    base = params_of(BASE, env)
     for key in ("n_envs", "n_steps", "normalize", "gamma"):
         assert entry[key] == base[key], key
-    assert effective("target_kl") == base["target_kl"] and effective("cg_damping") == base["cg_damping"]
 
 
 def test_every_cell_builds_its_model_through_sb3_gae_train(tmp_path):
@@ -222,6 +265,9 @@ def test_baseline_differences_sorted_most_costly_first():
     [
         ("[{label: a, algo: gae_trpo}, {label: a, algo: gae_trpo}]", "", "labels must be unique"),
         ("[{label: a, algo: gae_trpo}]", "baseline: b\n", "baseline must be one of the variant labels"),
+        ("[{label: a, algo: gae_trpo, env_params: {Pendulum-v1: {gamma: 0.9}}}]", "", "not one of the grid's envs"),
+        ("[{label: a, algo: gae_trpo, env_params: {CartPole-v1: {policy_kwargs: 'dict()'}}}]", "", "would evaluate"),
+        ("[{label: a, algo: gae_trpo, env_params: [1]}]", "", "a mapping from env ids to params"),
     ],
 )
 def test_grid_labels_and_baseline_checked(tmp_path, variants_yaml, extra, match):
@@ -229,3 +275,15 @@ def test_grid_labels_and_baseline_checked(tmp_path, variants_yaml, extra, match)
     path.write_text(f"envs: [CartPole-v1]\nn_timesteps: 64\n{extra}variants: {variants_yaml}\n")
     with pytest.raises(ValueError, match=match):
         load_grid(path)
+
+
+def test_env_params_go_on_top_of_params_for_their_env_only(tmp_path):
+    path = tmp_path / "g.yml"
+    path.write_text(
+        "envs: [CartPole-v1, Acrobot-v1]\nn_timesteps: 64\nvariants: [{label: a, algo: gae_trpo, "
+        "params: {gamma: 0.9, n_steps: 64}, env_params: {Acrobot-v1: {gamma: 0.8, target_kl: 0.02}}}]\n"
+    )
+    planned = {c.env: c for c in cells(load_grid(path))}
+    assert planned["CartPole-v1"].params == {"gamma": 0.9, "n_steps": 64}
+    assert planned["Acrobot-v1"].params == {"gamma": 0.8, "n_steps": 64, "target_kl": 0.02}
+    assert zoo_entry(planned["Acrobot-v1"])["gamma"] == 0.8

@@ -352,9 +352,9 @@ def test_parameter_table_is_the_constructor():
     from sb3_gae.common.validation import critic_options
 
     signature = inspect.signature(GAETRPO).parameters
-    names = ("vf_target_kl", "vf_cg_max_steps", "vf_cg_damping", "batch_size", "n_critic_updates")
+    names = ("vf_target_kl", "vf_cg_max_steps", "vf_cg_damping", "vf_steps", "batch_size", "n_critic_updates")
     defaults = {name: p.default for name, p in signature.items()}
-    defaults.update(zip(names, critic_options("trust_region", None, None, None, None, None), strict=True))
+    defaults.update(zip(names, critic_options("trust_region", None, None, None, None, None, None), strict=True))
     table = re.findall(r"^\| ((?:`\w+`(?:, )?)+) \| ([^|]+) \|", section("## Use"), re.M)
     seen, skipped = set(), []
     for cell, values in table:

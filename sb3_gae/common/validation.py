@@ -49,6 +49,7 @@ _RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
     "vf_target_kl": (0.0, MAX_TRUST_REGION, True, False, False),
     "cg_max_steps": (1, _INF, False, False, True),
     "vf_cg_max_steps": (1, _INF, False, False, True),
+    "vf_steps": (1, _INF, False, False, True),
     "batch_size": (1, _INF, False, False, True),
     "n_critic_updates": (1, _INF, False, False, True),
     "vf_lbfgs_max_iter": (1, _INF, False, False, True),
@@ -154,9 +155,10 @@ def critic_options(
     vf_target_kl: float | None,
     vf_cg_max_steps: int | None,
     vf_cg_damping: float | None,
+    vf_steps: int | None,
     batch_size: int | None,
     n_critic_updates: int | None,
-) -> tuple[float, int, float, int, int]:
+) -> tuple[float, int, float, int, int, int]:
     """
     The critic's options as ``GAETRPO(...)`` received them (``None``: not given), checked against ``vf_optimizer``
     and with their defaults filled in. Passing a trust-region critic option (``vf_*``) with another critic, or
@@ -164,10 +166,15 @@ def critic_options(
     Adam critic's, accepted for sb3-contrib TRPO scripts) with the default trust-region critic warn that it
     ignores them.
 
-    :return: ``(vf_target_kl, vf_cg_max_steps, vf_cg_damping, batch_size, n_critic_updates)``, defaults
-        0.05, 15, 1e-3 (Eq. 26's critic) and 128, 10 (sb3-contrib TRPO's Adam critic)
+    :return: ``(vf_target_kl, vf_cg_max_steps, vf_cg_damping, vf_steps, batch_size, n_critic_updates)``,
+        defaults 0.05, 15, 1e-3, 1 (Eq. 26's critic) and 128, 10 (sb3-contrib TRPO's Adam critic)
     """
-    trust_region_only = {"vf_target_kl": vf_target_kl, "vf_cg_max_steps": vf_cg_max_steps, "vf_cg_damping": vf_cg_damping}
+    trust_region_only = {
+        "vf_target_kl": vf_target_kl,
+        "vf_cg_max_steps": vf_cg_max_steps,
+        "vf_cg_damping": vf_cg_damping,
+        "vf_steps": vf_steps,
+    }
     if vf_optimizer != "trust_region":
         given = [name for name, value in trust_region_only.items() if value is not None]
         if given:
@@ -187,6 +194,7 @@ def critic_options(
         0.05 if vf_target_kl is None else vf_target_kl,
         15 if vf_cg_max_steps is None else vf_cg_max_steps,
         1e-3 if vf_cg_damping is None else vf_cg_damping,
+        1 if vf_steps is None else vf_steps,
         128 if batch_size is None else batch_size,
         10 if n_critic_updates is None else n_critic_updates,
     )

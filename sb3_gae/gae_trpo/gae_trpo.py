@@ -98,6 +98,10 @@ class GAETRPO(OnPolicyAlgorithm):
         trust-region critic only)
     :param vf_cg_max_steps: Maximum number of conjugate-gradient steps of the value step (default 15;
         trust-region critic only)
+    :param vf_steps: Constrained value steps per iteration (default 1, the paper's single step; trust-region
+        critic only): step j solves Eq. 26 again from the parameters step j − 1 reached, with the same σ² and ε,
+        so each step moves the predictions by at most ε (in Eq. 26's measure) from where it starts; the steps stop
+        at the first one the line search rejects. See docs/trust_region.md, "Several value steps"
     :param vf_cg_damping: Damping of the value step: the curvature is (JᵀJ/N + damping·I)/σ² (default 1e-3;
         trust-region critic only)
     :param vf_lbfgs_max_iter: Iterations of the L-BFGS critic
@@ -156,6 +160,7 @@ class GAETRPO(OnPolicyAlgorithm):
         vf_target_kl: float | None = None,
         vf_cg_max_steps: int | None = None,
         vf_cg_damping: float | None = None,
+        vf_steps: int | None = None,
         vf_lbfgs_max_iter: int = 25,
         normalize_advantage: bool = True,
         sub_sampling_factor: int = 1,
@@ -175,8 +180,8 @@ class GAETRPO(OnPolicyAlgorithm):
         monitor_wrapper: bool = True,
         _init_setup_model: bool = True,
     ):
-        vf_target_kl, vf_cg_max_steps, vf_cg_damping, batch_size, n_critic_updates = critic_options(
-            vf_optimizer, vf_target_kl, vf_cg_max_steps, vf_cg_damping, batch_size, n_critic_updates
+        vf_target_kl, vf_cg_max_steps, vf_cg_damping, vf_steps, batch_size, n_critic_updates = critic_options(
+            vf_optimizer, vf_target_kl, vf_cg_max_steps, vf_cg_damping, vf_steps, batch_size, n_critic_updates
         )
         super().__init__(
             policy,
@@ -202,17 +207,16 @@ class GAETRPO(OnPolicyAlgorithm):
             _init_setup_model=False,
             supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
         )
-        # the policy step (§6.1) and both line searches
+        # the advantages and value targets (Eq. 16, 25), the collector, the policy step (§6.1), both line searches
+        self.vf_lambda, self.advantage_estimator = vf_lambda, advantage_estimator
+        self.normalize_advantage, self.fast_rollouts = normalize_advantage, fast_rollouts
         self.target_kl, self.cg_max_steps, self.cg_damping = target_kl, cg_max_steps, cg_damping
         self.line_search_shrinking_factor, self.line_search_max_iter = line_search_shrinking_factor, line_search_max_iter
         self.sub_sampling_factor, self.curvature_sub_sampling_factor = sub_sampling_factor, curvature_sub_sampling_factor
         # the critic (Eq. 26, or the Adam / L-BFGS regressions)
         self.vf_optimizer, self.vf_target_kl, self.vf_cg_max_steps = vf_optimizer, vf_target_kl, vf_cg_max_steps
-        self.vf_cg_damping, self.vf_lbfgs_max_iter = vf_cg_damping, vf_lbfgs_max_iter
+        self.vf_cg_damping, self.vf_steps, self.vf_lbfgs_max_iter = vf_cg_damping, vf_steps, vf_lbfgs_max_iter
         self.batch_size, self.n_critic_updates = batch_size, n_critic_updates
-        # the advantages and value targets (Eq. 16, 25), and the collector
-        self.vf_lambda, self.advantage_estimator = vf_lambda, advantage_estimator
-        self.normalize_advantage, self.fast_rollouts = normalize_advantage, fast_rollouts
         self.policy_step_failures = self.vf_step_failures = 0
         if _init_setup_model:
             self._setup_model()
@@ -326,17 +330,41 @@ class GAETRPO(OnPolicyAlgorithm):
     def _value_step(
         self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor
     ) -> tuple[TrustRegionResult, float]:
-        params = self._critic_params
+        """
+        ``vf_steps`` steps of Eq. 26 with V_old's σ², each from where the last ended (its V_φold), up to the first
+        rejected one. :return: one result for them all (constraint: the whole move from V_old), and σ²
+        """
         sigma2 = _sigma2(values_old, targets)
+        steps = [self._constrained_value_step(observations, targets, values_old, sigma2)]
+        while steps[-1].accepted and len(steps) < self.vf_steps:
+            with th.no_grad():
+                anchor = self.policy.predict_values(observations).flatten()
+            steps.append(self._constrained_value_step(observations, targets, anchor, sigma2))
+        accepted = [result for result in steps if result.accepted]
+        self.logger.record("train/vf_steps_taken", len(accepted))
+        if self.vf_steps == 1:
+            return steps[0], sigma2
+        first, last = steps[0], (accepted or steps)[-1]
+        with th.no_grad():
+            moved = float(th.mean((self.policy.predict_values(observations).flatten() - values_old) ** 2)) / (2 * sigma2)
+        combined = TrustRegionResult(
+            first.accepted, first.reason, first.objective_before, last.objective_after, moved if accepted else 0.0,
+            sum(r.line_search_steps for r in steps), last.step_fraction, last.cg_residual,
+            sum(r.cg_iterations for r in steps), last.quadratic_constraint, first.detail,
+        )  # fmt: skip
+        return combined, sigma2
+
+    def _constrained_value_step(
+        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor, sigma2: float
+    ) -> TrustRegionResult:
+        """One step of Eq. 26 from the current parameters: V_φold = ``values_old``, σ² given."""
+        params = self._critic_params
         with th.no_grad():
             # the loss where the step starts: σ² itself unless a shared features extractor moved with the policy
             values_now = self.policy.predict_values(observations).flatten()
             loss_before = float(th.mean((values_now.double() - targets.double()) ** 2))
         if not sigma2 > 1e-12 * max(1.0, float(th.mean(targets.double() ** 2))):
-            return (
-                TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan")),
-                sigma2,
-            )
+            return TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan"))
 
         targets64 = targets.double()
 
@@ -356,7 +384,7 @@ class GAETRPO(OnPolicyAlgorithm):
             values = self.policy.predict_values(curvature_observations).flatten()
         gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
 
-        result = trust_region_step(
+        return trust_region_step(
             params,
             gradient.detach(),
             gauss_newton_product,
@@ -370,7 +398,6 @@ class GAETRPO(OnPolicyAlgorithm):
             # the loss is quadratic in V: its Gauss–Newton Hessian is 2σ² H (Eq. 26's curvature)
             objective_curvature_scale=2.0 * sigma2,
         )
-        return result, sigma2
 
     def _regression_value_step(
         self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor

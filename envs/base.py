@@ -32,6 +32,7 @@ ASSETS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 _BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
 _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+_QPOS_QVEL = int(mujoco.mjtState.mjSTATE_QPOS) | int(mujoco.mjtState.mjSTATE_QVEL)  # qpos then qvel
 
 
 def asset_path(file_name: str) -> str:
@@ -123,14 +124,18 @@ class GaeLocomotionEnv(MujocoEnv):
         self.layout = SensorLayout.from_model(self.model, self.root_body)
         self._floor_id = self.model.geom("floor").id
         self._scratch = mujoco.MjData(self.model)  # kinematics of the reset pose
-        # per-step buffers (batch of one): the sensors after each substep, the action, the outputs
-        self._sensordata = np.zeros((1, frame_skip, self.model.nsensordata))
-        self._action = np.zeros((1, self.model.nu))
-        self._caller_unstable = np.zeros(1, dtype=bool)
-        self._terms = StepTerms(1)
-        self._qpos = self.data.qpos[np.newaxis]  # views of MjData's own arrays
-        self._qvel = self.data.qvel[np.newaxis]
-        self._warning_number = self.data.warning.number  # view: MuJoCo's warning counters
+        # the step's buffers (a batch of one), filled in place: the record compute_step reads (its rows are
+        # views: the sensors after each substep, the action, the state after the step) and the outputs
+        self._terms = StepTerms(1, frame_skip, self.layout)
+        self._substep_sensors = list(self._terms.sensordata[0])
+        self._action = self._terms.action[0]
+        self._state = self._terms.state[0]
+        self._outputs = self._terms.outputs[0, 0]
+        self._caller_unstable = self._terms.caller_unstable
+        self._sensor_view = self.data.sensordata  # views of MjData's own arrays
+        self._ctrl = self.data.ctrl
+        self._warning_number = self.data.warning.number  # MuJoCo's warning counters
+        self._action_shape = (self.model.nu,)
         self._control_dt = self.dt
         self._half_timestep = 0.5 * self.model.opt.timestep
         self._last_finite_obs = self._get_obs()
@@ -158,40 +163,40 @@ class GaeLocomotionEnv(MujocoEnv):
     # ------------------------------------------------------------------ step
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float64], np.float64, bool, bool, dict[str, Any]]:
-        model, data, sensordata = self.model, self.data, self._sensordata
-        if np.shape(action) != (model.nu,):
-            raise ValueError(f"Action dimension mismatch. Expected {(model.nu,)}, found {np.shape(action)}")
-        self._action[0] = action
+        model, data = self.model, self.data
+        if getattr(action, "shape", None) != self._action_shape and np.shape(action) != self._action_shape:
+            raise ValueError(f"Action dimension mismatch. Expected {self._action_shape}, found {np.shape(action)}")
+        np.copyto(self._action, action)
         # compared with the count at the end of the last step/reset, so that an instability raised in
         # between (e.g. by set_state's mj_forward, after which MuJoCo has already auto-reset) is caught too
         warnings_before = self._warnings_seen
         time_before = data.time
-        data.ctrl[:] = self._action[0]  # MuJoCo clamps to ctrlrange [-1, 1]; terms.py flags a non-finite action
-        for k in range(self.frame_skip):
+        np.copyto(self._ctrl, self._action)  # MuJoCo clamps to ctrlrange [-1, 1]; terms.py flags a non-finite action
+        for sensors in self._substep_sensors:
             mujoco.mj_step(model, data)
-            sensordata[0, k] = data.sensordata
+            np.copyto(sensors, self._sensor_view)
+        mujoco.mj_getState(model, data, self._state, _QPOS_QVEL)
         # an auto-reset puts time back to 0 (both paths check this); the warning counters catch the rest
         self._warnings_seen = self._instability_count()
         self._caller_unstable[0] = self._warnings_seen > warnings_before or (
             abs(data.time - time_before - self._control_dt) > self._half_timestep
         )
-        terms = compute_step(
-            self.coefs, self.layout, sensordata, self._qpos, self._qvel, self._action, self._caller_unstable, self._terms
-        )
+        terms = compute_step(self.coefs, self._terms)
+        forward, ctrl, impact, alive, x_velocity = self._outputs.tolist()
+        reward = terms.reward[0]
         unstable = bool(terms.unstable[0])
         if unstable:
             observation = self._last_finite_obs.copy()
         else:
-            observation = self._get_obs()
-            self._last_finite_obs = observation.copy()  # not the caller's array, which it may modify
-        reward = terms.reward[0]
+            observation = self._state.copy()
+            np.copyto(self._last_finite_obs, observation)  # not the caller's array, which it may modify
         info = {
-            "reward_forward": float(terms.reward_forward[0]),
-            "reward_ctrl": float(terms.reward_ctrl[0]),
-            "reward_impact": float(terms.reward_impact[0]),
-            "reward_alive": float(terms.reward_alive[0]),
+            "reward_forward": forward,
+            "reward_ctrl": ctrl,
+            "reward_impact": impact,
+            "reward_alive": alive,
             "cost": float(-reward),
-            "x_velocity": float(terms.x_velocity[0]),
+            "x_velocity": x_velocity,
             "x_position": float(observation[0]),
             "root_height": float(observation[2]),
             "unstable": unstable,
@@ -213,7 +218,7 @@ class GaeLocomotionEnv(MujocoEnv):
         qpos, qvel = sample_reset_state(self.model, self._scratch, self.np_random, self.reset_noise_scale, self._floor_id)
         self.set_state(qpos, qvel)
         observation = self._get_obs()
-        self._last_finite_obs = observation
+        np.copyto(self._last_finite_obs, observation)
         self._warnings_seen = self._instability_count()
         return observation.copy()
 

@@ -113,17 +113,15 @@ class Coefficients:
 class SensorLayout:
     """Where :func:`compute_step` finds its quantities in ``sensordata``, and the model constants it needs.
 
-    The addresses are folded into two matrices so that a step's reductions are a few array operations
-    whatever the batch size: ``sensordata @ pick`` gives per substep the columns (v_x, F_x, F_y, F_z, τ_1 … τ_nu),
-    F the sum over the feet/blocks of their net contact forces; ``(those columns 1:)² @ fold`` gives (‖τ‖², ‖F‖²).
-
     :param com_vel_x: address of the centre-of-mass x velocity (``com_vel`` sensor)
     :param impact: addresses of the net contact force of each foot/block, shape (groups, 3)
     :param torque: addresses of the joint torques, shape (nu,)
     :param weight: the robot's weight m·g (N), the static load of the feet
     :param max_torque_sq: ``Σ gear²``, the largest ‖τ‖² an action in [-1, 1] can apply (charged for a non-finite action)
-    :param pick: (nsensordata, 4 + nu), 0/1 entries
-    :param fold: (3 + nu, 2), 0/1 entries
+    :param nsensordata: length of ``sensordata``
+    :param nu: number of actuators
+    :param nq: length of ``qpos``
+    :param nv: length of ``qvel``
     """
 
     com_vel_x: int
@@ -131,8 +129,10 @@ class SensorLayout:
     torque: NDArray[np.intp]
     weight: float
     max_torque_sq: float
-    pick: NDArray[np.float64]
-    fold: NDArray[np.float64]
+    nsensordata: int
+    nu: int
+    nq: int
+    nv: int
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel, root_body: str) -> SensorLayout:
@@ -149,80 +149,128 @@ class SensorLayout:
                 "the model needs the sensors com_vel (subtreelinvel of the root), impact_<group> (contact, "
                 f"netforce) and torque_<joint> (jointactuatorfrc) for every actuator; it has {sensor_names}"
             )
-        com_vel_x = address("com_vel")
-        impact = np.array([[address(name) + i for i in range(3)] for name in impact_names], dtype=np.intp)
-        torque = np.array([address(name) for name in torque_names], dtype=np.intp)
-        nu = len(torque)
-        pick = np.zeros((model.nsensordata, 4 + nu))
-        pick[com_vel_x, 0] = 1.0
-        for group in impact:
-            pick[group, [1, 2, 3]] = 1.0
-        pick[torque, 4 + np.arange(nu)] = 1.0
-        fold = np.zeros((3 + nu, 2))
-        fold[3:, 0] = 1.0
-        fold[:3, 1] = 1.0
         root = model.body(root_body).id
         return cls(
-            com_vel_x=com_vel_x,
-            impact=impact,
-            torque=torque,
+            com_vel_x=address("com_vel"),
+            impact=np.array([[address(name) + i for i in range(3)] for name in impact_names], dtype=np.intp),
+            torque=np.array([address(name) for name in torque_names], dtype=np.intp),
             weight=float(model.body_subtreemass[root] * -model.opt.gravity[2]),
             max_torque_sq=float(np.sum(model.actuator_gear[:, 0] ** 2)),
-            pick=pick,
-            fold=fold,
+            nsensordata=int(model.nsensordata),
+            nu=int(model.nu),
+            nq=int(model.nq),
+            nv=int(model.nv),
         )
 
 
 class StepTerms:
-    """Preallocated outputs of :func:`compute_step` for a batch of ``batch_size`` worlds (arrays of shape (B,)).
+    """The inputs and the outputs of :func:`compute_step` for ``batch_size`` worlds, preallocated once.
 
-    ``reward`` is the exact float sum ``reward_forward + reward_ctrl + reward_impact + reward_alive`` (left
-    to right); ``x_velocity`` the mean centre-of-mass x velocity (m/s). The work arrays are allocated on the
-    first call.
+    The caller writes a step's inputs in place, into views of one record per world
+    ``[sensordata of substep 1 … K, action, qpos, qvel]``:
+
+    - ``sensordata`` (B, K, nsensordata): ``data.sensordata`` after each ``mj_step`` of the step;
+    - ``action`` (B, nu): the action as given (before MuJoCo clamps it);
+    - ``state`` (B, nq + nv): ``qpos`` then ``qvel`` after the step (``qpos``, ``qvel``: views of it);
+    - ``caller_unstable`` (B,): what only the caller can know (MuJoCo reset the world during the step).
+
+    :func:`compute_step` fills the outputs, arrays of shape (B,): ``reward_forward``, ``reward_ctrl``,
+    ``reward_impact``, ``reward_alive``, ``x_velocity`` (views of one (B, 1, 5) array, ``outputs``),
+    ``reward`` (the exact float sum of the four terms, left to right), ``terminated`` and ``unstable``.
+
+    The step is three small matrix products over the record (the matrices are built here from the layout and
+    :meth:`set_coefficients`), so that its cost is a few numpy calls whatever the batch size:
+
+    1. ``sensors @ pick`` → per world ``(Σ_k v_x, F_k (3 per substep), τ_k (nu per substep))``, F_k the sum
+       over the feet/blocks of their net contact forces;
+    2. the F and τ columns squared, ``@ fold`` → ``(Σ_k v_x, Σ_k ‖τ_k‖², ‖F_1‖² … ‖F_K‖², ·)``;
+       then ``e_k² = max(0, ‖F_k‖ − m g)²`` in place, and the last column set to ``[not terminal]``;
+    3. ``@ weigh`` → ``(reward_forward, reward_ctrl, reward_impact, reward_alive, x_velocity)``.
+
+    A world's inputs (action, qpos, qvel) are finite iff their sum is (one reduction).
+
+    Every product is stacked over the worlds (shape (B, 1, ·)), so that each world's sums are computed by the
+    same kernel in the same order whatever B: one world alone and the same world in a batch give the same bits.
+
+    :param batch_size: B
+    :param substeps: K, the ``frame_skip``
+    :param layout: the robot's sensor layout
     """
 
-    def __init__(self, batch_size: int) -> None:
-        shape = (batch_size,)
-        self._terms = np.zeros((batch_size, 4))  # forward, ctrl, impact, alive: summed in this order
-        self.reward = np.zeros(shape)
-        self.reward_forward = self._terms[:, 0]
-        self.reward_ctrl = self._terms[:, 1]
-        self.reward_impact = self._terms[:, 2]
-        self.reward_alive = self._terms[:, 3]
-        self.x_velocity = np.zeros(shape)
-        self.terminated = np.zeros(shape, dtype=bool)
-        self.unstable = np.zeros(shape, dtype=bool)
-        self._finite = np.zeros(shape, dtype=bool)
-        self._scratch = np.zeros(shape)
-        self._sums = np.zeros((batch_size, 3))  # per world: Σ_k v_x, Σ_k ‖τ‖², Σ_k e²
-        self._picked: NDArray[np.float64] | None = None
+    def __init__(self, batch_size: int, substeps: int, layout: SensorLayout) -> None:
+        b, k, s, nu = batch_size, substeps, layout.nsensordata, layout.nu
+        self.substeps = k
+        self.record = np.zeros((b, 1, k * s + nu + layout.nq + layout.nv))
+        row = self.record[:, 0]
+        self.sensordata = row[:, : k * s].reshape(b, k, s)
+        self.action = row[:, k * s : k * s + nu]
+        self.state = row[:, k * s + nu :]
+        self.qpos = self.state[:, : layout.nq]
+        self.qvel = self.state[:, layout.nq :]
+        self.caller_unstable = np.zeros(b, dtype=bool)
+        self._sensors = self.record[:, :, : k * s]
+        self._inputs = row[:, k * s :]  # action, qpos, qvel
+
+        # 1. sensors -> (Σ_k v_x, F_k, τ_k)
+        n_force, n_torque = 3 * k, nu * k
+        self._pick = np.zeros((k * s, 1 + n_force + n_torque))
+        for sub in range(k):
+            base = sub * s
+            self._pick[base + layout.com_vel_x, 0] = 1.0
+            for group in layout.impact:
+                self._pick[base + group, 1 + 3 * sub + np.arange(3)] = 1.0
+            self._pick[base + layout.torque, 1 + n_force + sub * nu + np.arange(nu)] = 1.0
+        self._picked = np.zeros((b, 1, self._pick.shape[1]))
+        self._squared = self._picked[:, :, 1:]
+        # 2. -> (Σ_k v_x, Σ_k ‖τ_k‖², ‖F_k‖² per substep, [not terminal])
+        self._fold = np.zeros((self._pick.shape[1], 3 + k))
+        self._fold[0, 0] = 1.0
+        self._fold[1 + n_force :, 1] = 1.0
+        for sub in range(k):
+            self._fold[1 + 3 * sub : 4 + 3 * sub, 2 + sub] = 1.0
+        self._folded = np.zeros((b, 1, 3 + k))
+        self._finite_sum = np.zeros(b)
+        self._force = self._folded[:, :, 2 : 2 + k]
+        self._alive = self._folded[:, 0, 2 + k]
+        self._weight = np.array(layout.weight)  # 0-d arrays: a Python float costs a conversion per ufunc call
+        self._max_torque_sq = layout.max_torque_sq
+        # 3. -> the outputs
+        self.outputs = np.zeros((b, 1, 5))
+        self._summed = self.outputs[:, 0, :4]  # forward, ctrl, impact, alive: summed in this order
+        self.reward_forward = self.outputs[:, 0, 0]
+        self.reward_ctrl = self.outputs[:, 0, 1]
+        self.reward_impact = self.outputs[:, 0, 2]
+        self.reward_alive = self.outputs[:, 0, 3]
+        self.x_velocity = self.outputs[:, 0, 4]
+        self.reward = np.zeros(b)
+        self.terminated = np.zeros(b, dtype=bool)
+        self.unstable = np.zeros(b, dtype=bool)
+        self._finite = np.zeros(b, dtype=bool)
+        self._not_terminal = np.zeros(b, dtype=bool)
+        self._standing = np.zeros(b, dtype=bool)
+        self._height = self.qpos[:, 2]
+        self._weigh = np.zeros((3 + k, 5))
         self._coefs: Coefficients | None = None
 
-    def _allocate(self, substeps: int, layout: SensorLayout) -> None:
-        batch_size = self.reward.shape[0]
-        self._picked = np.zeros((batch_size, substeps, layout.pick.shape[1]))
-        self._squares = np.zeros((batch_size, substeps, layout.pick.shape[1] - 1))
-        self._folded = np.zeros((batch_size, substeps, 3))  # v_x, ‖τ‖², e² per substep
-        self._coefs = None  # the per-step weights depend on the substeps too
-
-    def _set_coefficients(self, coefs: Coefficients, substeps: int) -> None:
-        # Σ_k over the substeps -> the three weighted means: forward, ctrl, impact
-        self._per_step = np.array([coefs.forward_reward_weight, -coefs.ctrl_cost_weight, -coefs.impact_cost_weight])
-        self._per_step /= substeps
+    def set_coefficients(self, coefs: Coefficients) -> None:
+        """The weights of the last product: means over the K substeps, times the reward coefficients."""
+        k = self.substeps
+        self._weigh[:] = 0.0
+        self._weigh[0, 0] = coefs.forward_reward_weight / k
+        self._weigh[1, 1] = -coefs.ctrl_cost_weight / k
+        self._weigh[2 : 2 + k, 2] = -coefs.impact_cost_weight / k
+        self._weigh[2 + k, 3] = coefs.alive_reward
+        self._weigh[0, 4] = 1.0 / k
+        self._fall_threshold = np.array(coefs.fall_threshold)
+        # an unstable world's outputs
+        self._unstable_outputs = (0.0, -coefs.ctrl_cost_weight * self._max_torque_sq, 0.0, 0.0, 0.0)
         self._coefs = coefs
 
 
-def compute_step(
-    coefs: Coefficients,
-    layout: SensorLayout,
-    sensordata: NDArray[np.float64],
-    qpos: NDArray[np.float64],
-    qvel: NDArray[np.float64],
-    action: NDArray[np.float64],
-    unstable: NDArray[np.bool_],
-    out: StepTerms,
-) -> StepTerms:
+def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
     """The four reward terms, the forward velocity and the termination of one step of ``B`` worlds.
+
+    Reads the inputs the caller wrote into ``step`` (see :class:`StepTerms`) and fills its outputs:
 
     - ``x_velocity``: the centre-of-mass x velocity averaged over the ``K`` substeps (m/s);
     - ``reward_forward = forward_reward_weight · x_velocity``;
@@ -235,68 +283,43 @@ def compute_step(
     - ``reward_alive = alive_reward`` unless the step is terminal;
     - terminal: unstable, or ``qpos[:, 2] < fall_threshold`` with ``terminate_when_fallen``.
 
-    A world is unstable if ``unstable`` says so or its action or final state has a non-finite entry. Its
+    A world is unstable if ``caller_unstable`` says so or its action or final state has a non-finite entry. Its
     step has zero forward, impact and alive terms, and the largest control cost an action in [-1, 1] can
     have (a NaN action is zeroed by MuJoCo; it must not earn the best control cost), and it is terminal.
 
     :param coefs: the reward coefficients
-    :param layout: the sensor addresses of the robot
-    :param sensordata: (B, K, nsensordata)
-    :param qpos: (B, nq), the state after the step
-    :param qvel: (B, nv)
-    :param action: (B, nu), the action as given (before MuJoCo clamps it)
-    :param unstable: (B,), what the caller knows: MuJoCo reset the world during the step
-    :param out: the preallocated outputs, filled in place
-    :return: ``out``
+    :param step: the inputs, written by the caller; the outputs are filled in place
+    :return: ``step``
     """
-    substeps = sensordata.shape[1]
-    if out._picked is None or out._picked.shape[1] != substeps:
-        out._allocate(substeps, layout)
-    if out._coefs is not coefs:
-        out._set_coefficients(coefs, substeps)
-    sums = _substep_sums(layout, sensordata, out)
-    np.multiply(sums, out._per_step, out=out._terms[:, :3])  # forward, ctrl, impact
-    np.multiply(sums[:, 0], 1.0 / substeps, out=out.x_velocity)
-
-    # unstable: flagged by the caller, or a non-finite action or final state (a NaN anywhere makes the sum NaN)
-    np.add.reduce(action, axis=1, out=out._scratch)
-    out._scratch += np.add.reduce(qpos, axis=1)
-    out._scratch += np.add.reduce(qvel, axis=1)
-    np.isfinite(out._scratch, out=out._finite)
-    np.logical_or(unstable, ~out._finite, out=out.unstable)
-
-    if coefs.terminate_when_fallen:
-        np.less(qpos[:, 2], coefs.fall_threshold, out=out.terminated)
-        out.terminated |= out.unstable
-    else:
-        out.terminated[:] = out.unstable
-    np.multiply(~out.terminated, coefs.alive_reward, out=out.reward_alive)
-
-    if out.unstable.any():
-        out._terms[out.unstable, :3] = (0.0, -coefs.ctrl_cost_weight * layout.max_torque_sq, 0.0)
-        out.x_velocity[out.unstable] = 0.0
-
-    # the exact float sum of the four terms, left to right (tests check it with ==)
-    np.add.reduce(out._terms, axis=1, out=out.reward)
-    return out
-
-
-def _substep_sums(layout: SensorLayout, sensordata: NDArray[np.float64], out: StepTerms) -> NDArray[np.float64]:
-    """Per world, the sums over the substeps of v_x, ‖τ‖² and e² = max(0, ‖F‖ − m g)², in ``out``'s buffers."""
-    picked, squares, folded, sums = out._picked, out._squares, out._folded, out._sums
-    assert picked is not None
-    # per substep: v_x, F (3), τ (nu) -> v_x, ‖τ‖², e²
-    np.matmul(sensordata, layout.pick, out=picked)
-    np.square(picked[:, :, 1:], out=squares)
-    np.matmul(squares, layout.fold, out=folded[:, :, 1:])  # ‖τ‖², ‖F‖²
-    force = folded[:, :, 2]
+    if step._coefs is not coefs:
+        step.set_coefficients(coefs)
+    np.matmul(step._sensors, step._pick, out=step._picked)
+    np.square(step._squared, out=step._squared)
+    np.matmul(step._picked, step._fold, out=step._folded)
+    force = step._force  # ‖F_k‖² -> e_k² = max(0, ‖F_k‖ − m g)², as max(‖F_k‖, m g) − m g
     np.sqrt(force, out=force)
-    force -= layout.weight
-    np.maximum(force, 0.0, out=force)
+    np.maximum(force, step._weight, out=force)
+    np.subtract(force, step._weight, out=force)
     np.square(force, out=force)
-    folded[:, :, 0] = picked[:, :, 0]
-    np.add.reduce(folded, axis=1, out=sums)
-    return sums
+
+    # unstable: flagged by the caller, or a non-finite input (a NaN or inf anywhere makes the sum non-finite)
+    np.add.reduce(step._inputs, axis=1, out=step._finite_sum)
+    np.isfinite(step._finite_sum, out=step._finite)
+    np.less_equal(step._finite, step.caller_unstable, out=step.unstable)  # (not finite) or caller_unstable
+    if coefs.terminate_when_fallen:  # not terminal: standing (qpos[2] >= fall_threshold) and not unstable
+        np.greater_equal(step._height, step._fall_threshold, out=step._standing)
+        np.greater(step._standing, step.unstable, out=step._not_terminal)
+    else:
+        np.logical_not(step.unstable, out=step._not_terminal)
+    np.logical_not(step._not_terminal, out=step.terminated)
+    np.copyto(step._alive, step._not_terminal)
+
+    np.matmul(step._folded, step._weigh, out=step.outputs)
+    if np.count_nonzero(step.unstable):
+        step.outputs[step.unstable, 0] = step._unstable_outputs
+    # the exact float sum of the four terms, left to right (tests check it with ==)
+    np.add.reduce(step._summed, axis=1, out=step.reward)
+    return step
 
 
 def sample_reset_state(

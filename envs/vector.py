@@ -158,9 +158,9 @@ class GaeVectorEnv(VectorEnv):
         self._control = np.zeros((n, k, self._nu))
         self._state_out = np.zeros((n, k, nstate))
         self._sensordata = np.zeros((n, k, model.nsensordata))
-        self._action = np.zeros((n, self._nu))
         self._obs = np.zeros((n, self._nq + self._nv))  # the last finite observation of each world
-        self._terms = StepTerms(n)
+        self._terms = StepTerms(n, k, self.template.layout)  # compute_step's inputs and outputs
+        self._action = self._terms.action  # the actions are written straight into compute_step's record
         self._elapsed = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
         self._rewards = np.zeros(n)
@@ -277,11 +277,11 @@ class GaeVectorEnv(VectorEnv):
             )
         reset_by_mujoco = self._physics(action)
         final = self._state_out[:, -1]
-        qpos = final[:, 1 : 1 + self._nq]
-        qvel = final[:, 1 + self._nq : 1 + self._nq + self._nv]
-        terms = compute_step(
-            self.template.coefs, self.template.layout, self._sensordata, qpos, qvel, action, reset_by_mujoco, self._terms
-        )
+        terms = self._terms
+        np.copyto(terms.sensordata, self._sensordata)
+        np.copyto(terms.state, final[:, 1 : 1 + self._nq + self._nv])
+        np.copyto(terms.caller_unstable, reset_by_mujoco)
+        compute_step(self.template.coefs, terms)
         stable = ~terms.unstable
         self._state[:] = final
         self._obs[stable] = final[stable, 1 : 1 + self._nq + self._nv]

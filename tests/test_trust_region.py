@@ -353,3 +353,31 @@ def test_per_state_kl_sums_over_action_dimensions(action_dims):
     if action_dims > 1:
         assert len(set(model.policy.log_std.tolist())) == action_dims
     np.testing.assert_allclose(per_state_kl(dist_a, dist_b).detach().numpy(), per_dim.sum(-1).detach().numpy())
+
+
+@pytest.mark.parametrize("line_search_shrinking_factor", [0.8, 0.05])
+def test_one_forward_pass_per_line_search_point(monkeypatch, line_search_shrinking_factor):
+    """train(): each trial point of both line searches costs one forward pass of its network (was two)."""
+    model = GAETRPO(
+        "MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, target_kl=1.0, vf_target_kl=1.0,
+        line_search_shrinking_factor=line_search_shrinking_factor,
+    )  # fmt: skip
+    model.learn(128)
+    policy = model.policy
+    calls = {"get_distribution": 0, "predict_values": 0}
+    for name in calls:
+        method = getattr(policy, name)
+
+        def counted(*args, _method=method, _name=name, **kwargs):
+            calls[_name] += 1
+            return _method(*args, **kwargs)
+
+        monkeypatch.setattr(policy, name, counted)
+    model.train()
+    values = model.logger.name_to_value
+    policy_points, value_points = values["train/policy_line_search_steps"], values["train/vf_line_search_steps"]
+    assert policy_points >= 2 and value_points >= 2  # the searches backtracked
+    # policy: the old distribution, the one whose graph gives the gradient and the curvature, one per trial point
+    assert calls["get_distribution"] == 2 + policy_points
+    # critic: the one whose graph gives the loss, the gradient and the curvature, one per trial point, V after the step
+    assert calls["predict_values"] == 2 + value_points

@@ -239,7 +239,9 @@ def trust_region_step(
     :param gradient: flat gradient of the objective at the current point
     :param matvec: ``v -> H v``, the curvature of the constraint (damping included)
     :param objective_fn: evaluates f at the current parameter values (called under ``no_grad``)
-    :param constraint_fn: evaluates c at the current parameter values (called under ``no_grad``)
+    :param constraint_fn: evaluates c at the current parameter values (called under ``no_grad``); at each trial
+        point the line search calls ``objective_fn`` then ``constraint_fn``, with no change of the parameters in
+        between, so that the two may share one forward pass
     :param max_constraint: eps, the trust-region size
     :param objective_before: f at the starting point
     :param cg_max_steps: maximum number of CG products

@@ -316,13 +316,19 @@ class GAETRPO(OnPolicyAlgorithm):
             # SB3 distributions are re-parametrised in place by every get_distribution() call: keep a copy.
             old_distribution = copy.copy(self.policy.get_distribution(observations))
 
+        # the line search calls surrogate() then mean_kl() at each trial point (trust_region_step's contract):
+        # one forward pass serves both
+        trial: list[Any] = []
+
         def surrogate() -> th.Tensor:
             distribution = self.policy.get_distribution(observations)
+            trial[:] = [distribution]
             ratio = th.exp(distribution.log_prob(actions) - old_log_prob)
             return (advantages * ratio).mean()
 
         def mean_kl() -> th.Tensor:
-            return per_state_kl(old_distribution, self.policy.get_distribution(observations)).mean()
+            distribution = trial.pop() if trial else self.policy.get_distribution(observations)
+            return per_state_kl(old_distribution, distribution).mean()
 
         distribution = self.policy.get_distribution(observations)
         objective = (advantages * th.exp(distribution.log_prob(actions) - old_log_prob)).mean()
@@ -358,10 +364,11 @@ class GAETRPO(OnPolicyAlgorithm):
     ) -> tuple[TrustRegionResult, float]:
         params = self._critic_params
         sigma2 = _sigma2(values_old, targets)
+        # one forward pass for the loss where the step starts (σ² itself unless a shared features extractor moved
+        # with the policy) and for the gradient
+        values = self.policy.predict_values(observations).flatten()
         with th.no_grad():
-            # the loss where the step starts: σ² itself unless a shared features extractor moved with the policy
-            values_now = self.policy.predict_values(observations).flatten()
-            loss_before = float(th.mean((values_now.double() - targets.double()) ** 2))
+            loss_before = float(th.mean((values.detach().double() - targets.double()) ** 2))
         if not sigma2 > 1e-12 * max(1.0, float(th.mean(targets.double() ** 2))):
             return (
                 TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan")),
@@ -369,17 +376,19 @@ class GAETRPO(OnPolicyAlgorithm):
             )
 
         targets64 = targets.double()
+        # the line search calls negative_loss() then constraint() at each trial point: one forward pass serves both
+        trial: list[th.Tensor] = []
 
         def negative_loss() -> th.Tensor:  # in float64, as loss_before
-            return -th.mean((self.policy.predict_values(observations).flatten().double() - targets64) ** 2)
+            trial[:] = [self.policy.predict_values(observations).flatten()]
+            return -th.mean((trial[0].double() - targets64) ** 2)
 
         def constraint() -> th.Tensor:
-            values = self.policy.predict_values(observations).flatten()
-            return th.mean((values - values_old) ** 2) / (2.0 * sigma2)
+            trial_values = trial.pop() if trial else self.policy.predict_values(observations).flatten()
+            return th.mean((trial_values - values_old) ** 2) / (2.0 * sigma2)
 
         k = self.curvature_sub_sampling_factor
         curvature_observations = observations if k == 1 else every_kth(observations, k)  # k > 1: every k-th state
-        values = self.policy.predict_values(observations).flatten()
         # k == 1: the Gauss–Newton products differentiate this graph again
         gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=k == 1)
         if k > 1:

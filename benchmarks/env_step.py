@@ -1,13 +1,21 @@
 """
 Single-env step cost of the GAE robots against their physics, side by side in one run (issue 14 item 1).
 
-For each robot and action policy (zero, random) it runs ``env.step`` on the raw env and through
-``gym.make``'s wrappers (same seed and actions, so the same trajectory), recording the MuJoCo state before
-every step, and replays the recorded states through ``mj_step × frame_skip`` alone on a scratch
-``MjData``: the physics of exactly the same steps. The columns are interleaved in chunks of 1000 steps and
-timed in process CPU time, so that the load of other processes on a shared machine hits them alike. It
-prints µs per step of each and the ratios env/physics (over all steps, and the median over chunks), and the
-physics time of the same states with the solver's warm start enabled and disabled (whatever the MJCF says).
+For each robot and action policy (zero, random) it times two kinds of ``env.step`` (same seed and actions, so
+the same trajectory):
+
+- **raw**: ``gym.make(id).unwrapped.step``, the robot's own ``GaeLocomotionEnv.step`` alone (the ``frame_skip``
+  ``mj_step`` calls, the reward terms of ``gae_envs.terms.compute_step``, the observation and ``info``): the
+  number issue 14's goal (≤ 1.5× the physics) is about;
+- **gym.make**: ``gym.make(id).step``, the same call through the wrappers ``gym.make`` adds
+  (``TimeLimit(OrderEnforcing(PassiveEnvChecker(env)))``): what a user of ``gym.make`` gets.
+
+It records the MuJoCo state before every raw step and replays the recorded states through
+``mj_step × frame_skip`` alone on a scratch ``MjData``: the physics of exactly the same steps. The columns are
+interleaved in chunks of 1000 steps and timed in process CPU time, so that the load of other processes on a
+shared machine hits them alike. It prints µs per step of each and the ratios env/physics (over all steps,
+and the median over chunks), and the physics time of the same states with the solver's warm start enabled
+and disabled (whatever the MJCF says).
 ``--profile DIR`` writes a pyinstrument text profile of the raw env's steps per robot.
 
     OMP_NUM_THREADS=1 python benchmarks/env_step.py --steps 20000 --json benchmarks/results/env_step/after.json
@@ -147,7 +155,7 @@ def main() -> None:
     args = parser.parse_args()
 
     rows = [measure(env_id, policy, args.steps, args.seed, args.chunk) for env_id in args.envs for policy in args.policies]
-    header = "| env | actions | physics µs/step | env.step raw µs | ratio (chunk median) | env.step gym.make µs | ratio "
+    header = "| env | actions | physics µs/step | raw env.step µs | ratio (chunk median) | gym.make env.step µs | ratio "
     header += "| physics warmstart on / off µs |"
     print(header)
     print("|" + "---|" * 8)

@@ -12,7 +12,9 @@ N worlds per ``mujoco.rollout`` call). ``--batched-report`` measures issue 14's 
 physics alone (``mj_step`` loop on one core; ``mujoco.rollout`` with 1 and 2 threads), the env rate of
 ``DummyVecEnv`` of single envs and of the batched adapter at each ``--n-envs``, and GAETRPO and TRPO training
 rates on the batched path (same network, batch and seed) beside GAETRPO on ``DummyVecEnv`` (the path before
-issue 14), with the goal ratios:
+issue 14), at ``--n-steps`` (2048) and at the env's zoo recipe (``zoo_hyperparams/gae_trpo.yml``: for
+GaeHumanoid-v0 32 envs × 512 steps = 16 384 per iteration, what ``sb3-gae train`` runs; same network and
+seed, no VecNormalize), with the goal ratios at both batches:
 
     git archive c5f2861 | tar -x -C /tmp/before && ln -s envs /tmp/before/gae_envs   # the code before issue 14
     python benchmarks/throughput.py --batched-report --envs GaeHumanoid-v0 --n-envs 8 32 64 --iterations 5 \
@@ -112,10 +114,13 @@ def raw_env_rate(env_id: str, n_envs: int, seed: int, vec_env: str, steps: int, 
     return rate
 
 
-def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace, vec_env: str | None = None) -> dict[str, Any]:
+def run(
+    algo: str, env_id: str, n_envs: int, args: argparse.Namespace, vec_env: str | None = None, batch: int | None = None
+) -> dict[str, Any]:
+    """Train ``algo`` for ``args.iterations`` timed iterations of ``batch`` transitions (default ``args.n_steps``)."""
     vec_env = vec_env or args.vec_env
     env = make_env(env_id, n_envs, args.seed, vec_env, args.nthread)
-    n_steps = args.n_steps // n_envs
+    n_steps = (batch or args.n_steps) // n_envs
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
     if algo.startswith("GAETRPO") and args.slow_collector:
         kwargs["fast_rollouts"] = False
@@ -148,6 +153,7 @@ def run(algo: str, env_id: str, n_envs: int, args: argparse.Namespace, vec_env: 
         "n_envs": n_envs,
         "vec_env": vec_env,
         "steps": total,
+        "batch": n_steps * n_envs,
         "wall_s": wall,
         "steps_per_s": total / wall,
         "collect_s": totals["collect_s"],
@@ -221,8 +227,54 @@ def before_tree_rate(tree: str, env_id: str, n_envs: int, args: argparse.Namespa
             return float(json.load(handle)["results"][0]["steps_per_s"])
 
 
+def zoo_recipe(env_id: str) -> tuple[int, int]:
+    """``(n_envs, n_steps)`` of the env's entry in ``zoo_hyperparams/gae_trpo.yml`` (what ``sb3-gae train`` uses)."""
+    import yaml
+
+    path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "zoo_hyperparams", "gae_trpo.yml")
+    with open(path) as handle:
+        entry = yaml.safe_load(handle)[env_id]
+    return int(entry["n_envs"]), int(entry["n_steps"])
+
+
+def _print_training(title: str, rows: list[dict[str, Any]], one_core: float, baseline: float) -> None:
+    """One training table: rates, their ratios and where the time goes (µs per transition)."""
+    print(title)
+    print(
+        f"  {'algo':<8} {'vec env':<8} {'n_envs':>6} {'batch':>6} {'steps/s':>8} {'/ 1-core physics':>17} "
+        f"{'/ GAETRPO dummy':>16} {'collect %':>10} {'train s/batch':>14} {'collect µs/step':>16} {'train µs/step':>14}"
+    )
+    for r in rows:
+        r["fraction_of_one_core_physics"] = r["steps_per_s"] / one_core
+        r["ratio_to_gaetrpo_dummy"] = r["steps_per_s"] / baseline
+        r["collect_us_per_step"] = 1e6 * r["collect_s"] / r["steps"]
+        r["train_us_per_step"] = 1e6 * r["train_s"] / r["steps"]
+        print(
+            f"  {r['algo']:<8} {r['vec_env']:<8} {r['n_envs']:6d} {r['batch']:6d} {r['steps_per_s']:8.0f} "
+            f"{r['fraction_of_one_core_physics']:17.2f} {r['ratio_to_gaetrpo_dummy']:16.2f} "
+            f"{100 * r['collect_fraction']:9.0f}% {r['train_s_per_batch']:14.3f} {r['collect_us_per_step']:16.1f} "
+            f"{r['train_us_per_step']:14.1f}"
+        )
+
+
+def _goal_line(where: str, rows: list[dict[str, Any]], before: float | None) -> dict[str, Any]:
+    """Issue 14's two goals for the best batched GAETRPO row of ``rows``; printed and returned."""
+    best = max((r for r in rows if r["algo"] == "GAETRPO" and r["vec_env"] == "batched"), key=lambda r: r["steps_per_s"])
+    line = (
+        f"  goals {where}: best GAETRPO batched ({best['n_envs']} envs, batch {best['batch']}) {best['steps_per_s']:.0f} "
+        f"steps/s = {best['fraction_of_one_core_physics']:.2f} of 1-core physics (target >= 0.5)"
+    )
+    goals = {"n_envs": best["n_envs"], "batch": best["batch"], "steps_per_s": best["steps_per_s"]}
+    goals["fraction_of_one_core_physics"] = best["fraction_of_one_core_physics"]
+    if before is not None:
+        goals["ratio_to_before"] = best["steps_per_s"] / before
+        line += f", {goals['ratio_to_before']:.2f}x GAETRPO before issue 14 (target >= 3x)"
+    print(line)
+    return goals
+
+
 def batched_report(args: argparse.Namespace) -> dict[str, Any]:
-    """Issue 14's measurements, side by side in one run (see the module docstring); prints the table."""
+    """Issue 14's measurements, side by side in one run (see the module docstring); prints the tables."""
     report: dict[str, Any] = {}
     steps = args.n_steps * args.iterations
     label = f" [{args.label}]" if args.label else ""
@@ -245,42 +297,42 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
         training = [run("GAETRPO", env_id, baseline_n, args, vec_env="dummy")]
         for n_envs in args.n_envs:
             training += [run(algo, env_id, n_envs, args, vec_env="batched") for algo in ("GAETRPO", "TRPO")]
+        # the zoo recipe (what the documented `sb3-gae train --algo gae_trpo --env <id>` runs): its envs and batch
+        recipe_envs, recipe_steps = zoo_recipe(env_id)
+        recipe_batch = recipe_envs * recipe_steps
+        recipe = [run(algo, env_id, recipe_envs, args, vec_env="batched", batch=recipe_batch) for algo in ("GAETRPO", "TRPO")]
         baseline = training[0]["steps_per_s"]
         before = before_tree_rate(args.before_tree, env_id, baseline_n, args) if args.before_tree else None
-        print(f"{env_id}: training, batch {args.n_steps}, {args.iterations} iterations, {args.threads} torch thread(s){label}")
-        print(
-            f"  {'algo':<8} {'vec env':<8} {'n_envs':>6} {'steps/s':>8} {'/ 1-core physics':>17} {'/ GAETRPO dummy':>16} "
-            f"{'collect %':>10} {'train s/batch':>14}"
+        threads = f"{args.iterations} iterations, {args.threads} torch thread(s){label}"
+        _print_training(f"{env_id}: training, batch {args.n_steps}, {threads}", training, one_core, baseline)
+        _print_training(
+            f"{env_id}: training, zoo recipe ({recipe_envs} envs x {recipe_steps} steps = batch {recipe_batch}), {threads}",
+            recipe,
+            one_core,
+            baseline,
         )
-        for r in training:
-            r["fraction_of_one_core_physics"] = r["steps_per_s"] / one_core
-            r["ratio_to_gaetrpo_dummy"] = r["steps_per_s"] / baseline
+        for n_envs, rows in [*[(n, training) for n in args.n_envs], (recipe_envs, recipe)]:
+            gae = next(r for r in rows if r["algo"] == "GAETRPO" and r["vec_env"] == "batched" and r["n_envs"] == n_envs)
+            trpo = next(r for r in rows if r["algo"] == "TRPO" and r["n_envs"] == n_envs)
             print(
-                f"  {r['algo']:<8} {r['vec_env']:<8} {r['n_envs']:6d} {r['steps_per_s']:8.0f} "
-                f"{r['fraction_of_one_core_physics']:17.2f} {r['ratio_to_gaetrpo_dummy']:16.2f} "
-                f"{100 * r['collect_fraction']:9.0f}% {r['train_s_per_batch']:14.3f}"
+                f"  GAETRPO / TRPO, batched, {n_envs} envs, batch {gae['batch']}: "
+                f"{gae['steps_per_s'] / trpo['steps_per_s']:.2f}x"
             )
-        best = max(
-            (r for r in training if r["algo"] == "GAETRPO" and r["vec_env"] == "batched"), key=lambda r: r["steps_per_s"]
-        )
-        for n_envs in args.n_envs:
-            gae = next(r for r in training if r["algo"] == "GAETRPO" and r["vec_env"] == "batched" and r["n_envs"] == n_envs)
-            trpo = next(r for r in training if r["algo"] == "TRPO" and r["n_envs"] == n_envs)
-            print(f"  GAETRPO / TRPO, batched, {n_envs} envs: {gae['steps_per_s'] / trpo['steps_per_s']:.2f}x")
-        print(
-            f"  goals: best GAETRPO batched ({best['n_envs']} envs) / 1-core physics = "
-            f"{best['fraction_of_one_core_physics']:.2f} (target >= 0.5); "
-            f"/ GAETRPO on DummyVecEnv at {baseline_n} envs = {best['ratio_to_gaetrpo_dummy']:.2f}x"
-        )
         if before is not None:
             print(
-                f"  GAETRPO before issue 14 ({args.before_tree}, DummyVecEnv, {baseline_n} envs): {before:.0f} steps/s; "
-                f"best batched / before = {best['steps_per_s'] / before:.2f}x (target >= 3x)"
+                f"  GAETRPO before issue 14 ({args.before_tree}, DummyVecEnv, {baseline_n} envs, batch {args.n_steps}): "
+                f"{before:.0f} steps/s"
             )
+        goals = {
+            f"batch {args.n_steps}": _goal_line(f"at batch {args.n_steps}", training, before),
+            "zoo recipe": _goal_line(f"at the zoo recipe (batch {recipe_batch})", recipe, before),
+        }
         report[env_id] = {
             "physics": physics,
             "env_rates": env_rates,
             "training": training,
+            "zoo_recipe": recipe,
+            "goals": goals,
             "gaetrpo_before_steps_per_s": before,
         }
     return report

@@ -20,7 +20,7 @@ import gae_envs
 from gae_envs.base import GaeLocomotionEnv
 from gae_envs.humanoid import GaeHumanoidEnv
 from gae_envs.tars import GaeTARSEnv
-from gae_envs.terms import validate_env_kwargs
+from gae_envs.terms import StepTerms, compute_step, validate_env_kwargs
 
 ENV_IDS = ["GaeHumanoid-v0", "GaeTARS-v0"]
 # id -> (class, obs dim, action dim, nq, nv)
@@ -245,6 +245,60 @@ def test_reward_is_exact_sum_of_info_terms(env_id):
         if terminated or truncated:
             env.reset()
     assert touched_down  # the impact term was exercised, not only its zero
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_compute_step_on_a_batch_equals_each_world_alone(env_id):
+    """compute_step on B records: each row bit for bit what one record alone gives, and the formulas of the terms.
+
+    Random records (sensors, actions, states), some fallen, one NaN action, one infinite state entry and one
+    world the caller flags; the terms of the stable worlds are recomputed from the sensor addresses in plain
+    numpy, independently of the three matrix products.
+    """
+    env = make_unwrapped(env_id)
+    layout, coefs, k = env.layout, env.coefs, env.frame_skip
+    n = 12
+    rng = np.random.default_rng(3)
+    batch = StepTerms(n, k, layout)
+    batch.record[:] = rng.normal(scale=40.0, size=batch.record.shape)
+    batch.qpos[:, 2] = rng.uniform(0.0, 2.0 * coefs.fall_threshold, size=n)  # about half of them fallen
+    batch.action[1, 0] = np.nan
+    batch.qvel[2, 3] = np.inf
+    batch.caller_unstable[3] = True
+    compute_step(coefs, batch)
+    keys = ("reward", "reward_forward", "reward_ctrl", "reward_impact", "reward_alive", "x_velocity", "terminated")
+    for i in range(n):
+        one = StepTerms(1, k, layout)
+        one.record[0] = batch.record[i]
+        one.caller_unstable[0] = batch.caller_unstable[i]
+        compute_step(coefs, one)
+        for key in (*keys, "unstable"):
+            assert getattr(one, key)[0].tobytes() == getattr(batch, key)[i].tobytes(), (i, key)
+
+    unstable = np.zeros(n, dtype=bool)
+    unstable[1:4] = True
+    np.testing.assert_array_equal(batch.unstable, unstable)
+    fallen = batch.qpos[:, 2] < coefs.fall_threshold
+    np.testing.assert_array_equal(batch.terminated, fallen | unstable)
+    assert 0 < fallen[~unstable].sum() < (~unstable).sum()  # both outcomes among the stable worlds
+    sensors = batch.sensordata  # (n, k, nsensordata)
+    x_velocity = sensors[:, :, layout.com_vel_x].mean(axis=1)
+    force = sum(sensors[:, :, group] for group in layout.impact)  # (n, k, 3)
+    excess_sq = (np.maximum(0.0, np.linalg.norm(force, axis=-1) - layout.weight) ** 2).mean(axis=1)
+    torque_sq = (sensors[:, :, layout.torque] ** 2).sum(axis=-1).mean(axis=1)
+    stable = ~unstable
+    np.testing.assert_allclose(batch.x_velocity[stable], x_velocity[stable], rtol=1e-12)
+    np.testing.assert_allclose(batch.reward_forward[stable], coefs.forward_reward_weight * x_velocity[stable], rtol=1e-12)
+    np.testing.assert_allclose(batch.reward_ctrl[stable], -coefs.ctrl_cost_weight * torque_sq[stable], rtol=1e-12)
+    np.testing.assert_allclose(batch.reward_impact[stable], -coefs.impact_cost_weight * excess_sq[stable], rtol=1e-12)
+    assert (excess_sq[stable] > 0).any() and (excess_sq[stable] == 0).any()  # both sides of the weight
+    np.testing.assert_array_equal(batch.reward_alive, np.where(batch.terminated, 0.0, coefs.alive_reward))
+    # an unstable world: no forward, impact or alive terms, the largest control cost, velocity 0
+    np.testing.assert_array_equal(batch.reward_ctrl[unstable], -coefs.ctrl_cost_weight * layout.max_torque_sq)
+    for key in ("reward_forward", "reward_impact", "reward_alive", "x_velocity"):
+        np.testing.assert_array_equal(getattr(batch, key)[unstable], 0.0)
+    terms = [batch.reward_forward, batch.reward_ctrl, batch.reward_impact, batch.reward_alive]
+    np.testing.assert_array_equal(batch.reward, ((terms[0] + terms[1]) + terms[2]) + terms[3])
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

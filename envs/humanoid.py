@@ -98,13 +98,16 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     and the net force rather than each contact point's, so that the value does not depend on how many
     contact points MuJoCo uses for one foot.
 
-    *The alive bonus (our choice).* 1.0 per step, five times the first version's 0.2. The reward audit
+    *The alive bonus (our choice).* 2.0 per step, ten times the first version's 0.2. The reward audit
     (``benchmarks/reward_audit.py``, ``benchmarks/results/reward_audit``) found that under 0.2 standing
     still for a whole episode was worth 7.7 discounted (γ = 0.99), barely more than toppling over with zero
-    action (5.1), and the committed 1M-step policies' lunge (≈ 15 undiscounted) as much as toppling. Under
-    1.0 standing is worth 100 against 73 (zero action), 41 (random actions) and 27 (a scripted dive), and
-    the hand-made forward controller of the audit (0.41 m/s for 1000 steps) 120: staying up and moving
-    forward pays most. Torque weight 1e-5 and impact weight 1e-5 are the first version's.
+    action (5.1), and the committed 1M-step policies' lunge (≈ 15 undiscounted) as much as toppling. 1.0
+    made staying up pay (standing 100 discounted against 27–73 for a dive, random or zero actions), but the
+    forward term still outweighed it in a fast gait: trained with the zoo recipe (10M steps), two of three
+    seeds learned a bounding run at 1.5 m/s that fell after about 2.7 s (268 and 280 of 1000 steps; the
+    third ran 1000 steps at 2.0 m/s). Under 2.0 all three seeds walk or run the whole episode (10 of 10
+    deterministic episodes of 1000 steps each); see the README's "Gaits" for the speeds. Torque weight 1e-5
+    and impact weight 1e-5 are the first version's.
 
     ``info`` also holds ``cost`` (= −reward, the paper's cost), ``x_velocity``, ``x_position`` (root x),
     ``root_height`` and ``unstable``.
@@ -150,7 +153,7 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     | `forward_reward_weight` | float | 1.0                | weight of the centre-of-mass x velocity                 |
     | `ctrl_cost_weight`      | float | 1e-5               | weight of ‖τ‖² (N² m²)                                  |
     | `impact_cost_weight`    | float | 1e-5               | weight of e² (N²), e the foot force above the weight    |
-    | `alive_reward`          | float | 1.0                | reward per non-terminal step                            |
+    | `alive_reward`          | float | 2.0                | reward per non-terminal step                            |
     | `fall_threshold`        | float | 0.8                | root height (m) below which the robot has fallen        |
     | `terminate_when_fallen` | bool  | True               | whether falling ends the episode                        |
     | `reset_noise_scale`     | float | 0.02               | half-width of the uniform reset noise                   |
@@ -161,6 +164,8 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     argument otherwise: :func:`gae_envs.terms.validate_env_kwargs`).
 
     ## Version History
+    * v0 (sb3-gae 0.1, unreleased; changed in place, second time): alive bonus 2.0 (was 1.0, under which two
+      of three trained seeds learned a fast gait that fell after about 2.7 s).
     * v0 (sb3-gae 0.1, unreleased; changed in place): the impact term is the feet's net force in excess of
       the weight (was the squared contact force of each foot, which charged standing); alive bonus 1.0
       (was 0.2); the reset rests the lower foot on the floor (the height noise started feet inside it);
@@ -179,7 +184,7 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
         forward_reward_weight: float = 1.0,
         ctrl_cost_weight: float = 1e-5,
         impact_cost_weight: float = 1e-5,
-        alive_reward: float = 1.0,
+        alive_reward: float = 2.0,
         fall_threshold: float = 0.8,
         terminate_when_fallen: bool = True,
         reset_noise_scale: float = 0.02,

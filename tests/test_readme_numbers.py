@@ -284,9 +284,15 @@ def test_gait_table():
     rows = GAIT_ROW.findall(text)
     assert {(robot, int(seed)) for robot, seed, *_ in rows} == set(evaluations)  # every committed seed, no other
     seeds = sorted({seed for _, seed in evaluations})
-    assert f"(seeds {', '.join(map(str, seeds[:-1]))} and {seeds[-1]};" in text
-    n_timesteps = {data["n_timesteps"] for data in evaluations.values()}
-    assert n_timesteps == {1e7} and "in 1e7 steps" in text
+    assert f"seeds {', '.join(map(str, seeds[:-1]))} and {seeds[-1]};" in text
+    from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
+
+    zoo = load_hyperparams_file(hyperparams_dir() / "gae_trpo.yml")
+    for robot in {robot for robot, _ in evaluations}:  # every run at the zoo entry's budget, which the text names
+        budgets = {data["n_timesteps"] for (r, _), data in evaluations.items() if r == robot}
+        assert budgets == {float(zoo[robot]["n_timesteps"])}, robot
+        mantissa, exponent = f"{budgets.pop():e}".split("e")
+        assert f"{mantissa.rstrip('0').rstrip('.')}e{int(exponent)} steps for `{robot}`" in text, robot
     n_episodes = {len(data["episodes"]) for data in evaluations.values()}
     assert len(n_episodes) == 1 and f"Deterministic evaluation, {n_episodes.pop()} episodes per seed" in text
     dt = float(re.search(r"the control step is ([\d.]+) s", README).group(1))

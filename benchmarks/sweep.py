@@ -79,6 +79,8 @@ def work(grid: dict[str, Any], out: Path, store: CellStore, retry_failed: bool =
     done = len(finished(out) & {c.cell_id for c in todo})
     print(f"sweep {grid.get('name', '')}: {total} runs, {done} already finished, {total - done} to go (worker {os.getpid()})")
     while True:
+        if _stopped_by is not None:  # a SIGTERM whose KeyboardInterrupt a library swallowed (see _terminate)
+            raise KeyboardInterrupt(f"signal {_stopped_by}")
         attempts, results = store.latest(), finished(out)
         busy, failed, claimed = 0, {}, None
         for cell in todo:
@@ -185,7 +187,9 @@ _stopped_by: int | None = None
 
 def _terminate(signum: int, _frame: Any) -> None:
     """SIGTERM: stop like Ctrl-C. The interrupt can land inside a library's cleanup (Optuna's journal lock),
-    which may then raise its own error instead; :func:`main` reads the flag, not the exception's type."""
+    which may then raise its own error instead, or inside a handler whose exceptions Python ignores (logging's
+    at-fork lock release while a cell's training starts). So :func:`main` reads the flag, not the exception's
+    type, and :func:`work` checks it before it claims each cell."""
     global _stopped_by
     if _stopped_by is None:
         _stopped_by = signum
@@ -225,8 +229,11 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     try:
         if args.storage:
-            return work(grid, out, _store(args.storage, grid, args), args.retry_failed)
-        return run_local(args.grid, grid, out, args)
+            code = work(grid, out, _store(args.storage, grid, args), args.retry_failed)
+        else:
+            code = run_local(args.grid, grid, out, args)
+        if _stopped_by is None:
+            return code
     except KeyboardInterrupt:
         pass
     except Exception:

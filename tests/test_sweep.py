@@ -267,3 +267,16 @@ def test_gait_grids_are_the_zoo_entry_plus_lambda(grid_file, env):
         assert cell.env == env and cell.algo == "zoo:gae_trpo" and cell.n_timesteps == zoo["n_timesteps"]
         assert zoo_entry(cell) == {**zoo, "n_timesteps": cell.n_timesteps, "gae_lambda": cell.params["gae_lambda"]}
     assert len({c.cell_id for c in planned}) == 12
+
+
+def test_swallowed_sigterm_still_stops_before_the_next_cell(tmp_path, monkeypatch, capsys):
+    """A SIGTERM whose KeyboardInterrupt was swallowed (Python ignores exceptions raised in at-fork handlers,
+    where the signal can land while a cell's training starts) still stops the sweep before it claims a cell."""
+    import sweep
+
+    grid, out = write_grid(tmp_path / "grid.yml", steps=256), tmp_path / "out"
+    monkeypatch.setattr(sweep, "_stopped_by", 15)  # the handler ran, its exception went nowhere
+    monkeypatch.setattr(sweep.signal, "signal", lambda *args: None)  # keep pytest's own SIGTERM handler
+    assert sweep.main(["run", str(grid), "--out", str(out)]) == 130
+    assert "interrupted: 0/4 done" in capsys.readouterr().out and not results(out)
+    assert not (out / "cells").exists()  # no cell was claimed or started

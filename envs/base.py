@@ -56,9 +56,13 @@ class GaeLocomotionEnv(MujocoEnv):
     :param fall_threshold: the episode terminates when the root's height falls below this (m), >= 0
     :param terminate_when_fallen: whether falling terminates the episode
     :param reset_noise_scale: half-width of the uniform reset noise around the reference state, >= 0
+    :param exclude_current_positions_from_observation: leave the root's x-y position (``qpos[0:2]``) out of the
+        observation, as Gymnasium's MuJoCo tasks do by default; ``False`` (the default) observes the full state,
+        the paper's state dimensions. ``info`` has ``x_position`` either way.
     :param camera_name: name of the MJCF camera used by ``rgb_array``/``depth_array`` (the tracking camera)
     :param kwargs: passed on to :class:`gymnasium.envs.mujoco.MujocoEnv` (``render_mode``, ``width``, ``height``, ...)
-    :raises ValueError: for a non-finite or negative coefficient, threshold or noise scale, or ``frame_skip < 1``
+    :raises ValueError: for a non-finite or negative coefficient, threshold or noise scale, ``frame_skip < 1``,
+        or a flag that is not a bool
     """
 
     # render_fps is set per instance (it follows frame_skip); MujocoEnv asserts it equals 1 / dt
@@ -78,6 +82,7 @@ class GaeLocomotionEnv(MujocoEnv):
         fall_threshold: float,
         terminate_when_fallen: bool,
         reset_noise_scale: float,
+        exclude_current_positions_from_observation: bool = False,
         camera_name: str | None = "track",
         **kwargs: Any,
     ) -> None:
@@ -90,6 +95,7 @@ class GaeLocomotionEnv(MujocoEnv):
             fall_threshold=fall_threshold,
             reset_noise_scale=reset_noise_scale,
             terminate_when_fallen=terminate_when_fallen,
+            exclude_current_positions_from_observation=exclude_current_positions_from_observation,
         )
         #: the reward coefficients and the fall criterion
         self.coefs = Coefficients(
@@ -102,6 +108,8 @@ class GaeLocomotionEnv(MujocoEnv):
         )
         #: half-width of the uniform reset noise
         self.reset_noise_scale = float(reset_noise_scale)
+        #: where the observation starts in the state ``[qpos, qvel]``: 2 without the root's x-y position, else 0
+        self.observation_start = 2 if exclude_current_positions_from_observation else 0
 
         if kwargs.get("camera_id") is not None:
             camera_name = None
@@ -116,7 +124,7 @@ class GaeLocomotionEnv(MujocoEnv):
         # instance-level metadata so that render_fps follows frame_skip (MujocoEnv checks it against 1 / dt)
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
 
-        obs_size = self.model.nq + self.model.nv
+        obs_size = self.model.nq + self.model.nv - self.observation_start
         self.observation_space = Box(low=-np.inf, high=np.inf, shape=(obs_size,), dtype=np.float64)
         self.action_space = Box(low=-1.0, high=1.0, shape=(self.model.nu,), dtype=np.float32)
 
@@ -138,7 +146,7 @@ class GaeLocomotionEnv(MujocoEnv):
         self._action_shape = (self.model.nu,)
         self._control_dt = self.dt
         self._half_timestep = 0.5 * self.model.opt.timestep
-        self._last_finite_obs = self._get_obs()
+        self._last_finite_state = np.concatenate([self.data.qpos, self.data.qvel])  # [qpos, qvel], not the caller's
         self._warnings_seen = self._instability_count()
 
     # ------------------------------------------------------------------ state
@@ -154,7 +162,7 @@ class GaeLocomotionEnv(MujocoEnv):
         return float(self.data.qpos[2])
 
     def _get_obs(self) -> NDArray[np.float64]:
-        return np.concatenate([self.data.qpos, self.data.qvel])
+        return np.concatenate([self.data.qpos[self.observation_start :], self.data.qvel])
 
     def _instability_count(self) -> int:
         number = self._warning_number
@@ -185,11 +193,10 @@ class GaeLocomotionEnv(MujocoEnv):
         forward, ctrl, impact, alive, x_velocity = self._outputs.tolist()
         reward = terms.reward[0]
         unstable = bool(terms.unstable[0])
-        if unstable:
-            observation = self._last_finite_obs.copy()
-        else:
-            observation = self._state.copy()
-            np.copyto(self._last_finite_obs, observation)  # not the caller's array, which it may modify
+        state = self._last_finite_state
+        if not unstable:
+            np.copyto(state, self._state)
+        observation = state[self.observation_start :].copy()  # not our array: the caller may modify it
         info = {
             "reward_forward": forward,
             "reward_ctrl": ctrl,
@@ -197,8 +204,8 @@ class GaeLocomotionEnv(MujocoEnv):
             "reward_alive": alive,
             "cost": float(-reward),
             "x_velocity": x_velocity,
-            "x_position": float(observation[0]),
-            "root_height": float(observation[2]),
+            "x_position": float(state[0]),
+            "root_height": float(state[2]),
             "unstable": unstable,
         }
         if self.render_mode == "human":
@@ -217,10 +224,9 @@ class GaeLocomotionEnv(MujocoEnv):
         """
         qpos, qvel = sample_reset_state(self.model, self._scratch, self.np_random, self.reset_noise_scale, self._floor_id)
         self.set_state(qpos, qvel)
-        observation = self._get_obs()
-        np.copyto(self._last_finite_obs, observation)
+        mujoco.mj_getState(self.model, self.data, self._last_finite_state, _QPOS_QVEL)
         self._warnings_seen = self._instability_count()
-        return observation.copy()
+        return self._last_finite_state[self.observation_start :].copy()
 
     def _get_reset_info(self) -> dict[str, Any]:
         return {"x_position": float(self.data.qpos[0]), "root_height": self.root_height}

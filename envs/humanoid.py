@@ -188,6 +188,7 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
         fall_threshold: float = 0.8,
         terminate_when_fallen: bool = True,
         reset_noise_scale: float = 0.02,
+        exclude_current_positions_from_observation: bool = False,
         camera_name: str | None = "track",
         **kwargs: Any,
     ) -> None:
@@ -202,6 +203,7 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
             fall_threshold=fall_threshold,
             terminate_when_fallen=terminate_when_fallen,
             reset_noise_scale=reset_noise_scale,
+            exclude_current_positions_from_observation=exclude_current_positions_from_observation,
             camera_name=camera_name,
         )
         EzPickle.__init__(self, **params, **kwargs)

@@ -155,6 +155,7 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
         fall_threshold: float = 0.3,
         terminate_when_fallen: bool = True,
         reset_noise_scale: float = 0.02,
+        exclude_current_positions_from_observation: bool = False,
         camera_name: str | None = "track",
         **kwargs: Any,
     ) -> None:
@@ -169,6 +170,7 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
             fall_threshold=fall_threshold,
             terminate_when_fallen=terminate_when_fallen,
             reset_noise_scale=reset_noise_scale,
+            exclude_current_positions_from_observation=exclude_current_positions_from_observation,
             camera_name=camera_name,
         )
         EzPickle.__init__(self, **params, **kwargs)

@@ -65,6 +65,7 @@ def validate_env_kwargs(
     fall_threshold: Any,
     reset_noise_scale: Any,
     terminate_when_fallen: Any,
+    exclude_current_positions_from_observation: Any = False,
 ) -> None:
     """Refuse what a robot cannot mean: ``ValueError`` naming the argument and the allowed range.
 
@@ -76,6 +77,7 @@ def validate_env_kwargs(
     :param fall_threshold: finite, >= 0 (m)
     :param reset_noise_scale: finite, >= 0
     :param terminate_when_fallen: a bool
+    :param exclude_current_positions_from_observation: a bool
     """
     if isinstance(frame_skip, bool) or not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
         raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
@@ -93,8 +95,13 @@ def validate_env_kwargs(
             raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if not math.isfinite(float(value)) or float(value) < 0.0:
             raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    if not isinstance(terminate_when_fallen, bool | np.bool_):
-        raise ValueError(f"terminate_when_fallen must be a bool, got {terminate_when_fallen!r}")
+    flags = dict(
+        terminate_when_fallen=terminate_when_fallen,
+        exclude_current_positions_from_observation=exclude_current_positions_from_observation,
+    )
+    for name, flag in flags.items():
+        if not isinstance(flag, bool | np.bool_):
+            raise ValueError(f"{name} must be a bool, got {flag!r}")
 
 
 @dataclass(frozen=True)

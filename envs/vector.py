@@ -158,7 +158,8 @@ class GaeVectorEnv(VectorEnv):
         self._control = np.zeros((n, k, self._nu))
         self._state_out = np.zeros((n, k, nstate))
         self._sensordata = np.zeros((n, k, model.nsensordata))
-        self._obs = np.zeros((n, self._nq + self._nv))  # the last finite observation of each world
+        self._finite_state = np.zeros((n, self._nq + self._nv))  # the last finite [qpos, qvel] of each world
+        self._obs = self._finite_state[:, self.template.observation_start :]  # the observations: a view of it
         self._terms = StepTerms(n, k, self.template.layout)  # compute_step's inputs and outputs
         self._action = self._terms.action  # the actions are written straight into compute_step's record
         self._elapsed = np.zeros(n, dtype=np.int64)
@@ -186,9 +187,9 @@ class GaeVectorEnv(VectorEnv):
             self._rngs[i], _ = seeding.np_random(seed)
         template = self.template
         template.np_random = self._rngs[i]  # type: ignore[assignment]
-        obs, info = template.reset()
+        _, info = template.reset()
         mujoco.mj_getState(template.model, template.data, self._state[i], _FULLPHYSICS)
-        self._obs[i] = obs
+        self._finite_state[i] = self._state[i, 1 : 1 + self._nq + self._nv]
         self._elapsed[i] = 0
         self._autoreset[i] = False
         return info
@@ -284,7 +285,7 @@ class GaeVectorEnv(VectorEnv):
         compute_step(self.template.coefs, terms)
         stable = ~terms.unstable
         self._state[:] = final
-        self._obs[stable] = final[stable, 1 : 1 + self._nq + self._nv]
+        self._finite_state[stable] = final[stable, 1 : 1 + self._nq + self._nv]
         self._elapsed += 1
         np.copyto(self._rewards, terms.reward)
         np.copyto(self._terminations, terms.terminated)
@@ -307,8 +308,8 @@ class GaeVectorEnv(VectorEnv):
         """The single environment's step ``info`` for every world, batched (every mask True)."""
         values: dict[str, Any] = {key: getattr(terms, key).copy() for key in _TERM_KEYS}
         values["cost"] = -terms.reward
-        values["x_position"] = self._obs[:, 0].copy()
-        values["root_height"] = self._obs[:, 2].copy()
+        values["x_position"] = self._finite_state[:, 0].copy()
+        values["root_height"] = self._finite_state[:, 2].copy()
         values["unstable"] = terms.unstable.copy()
         masks = np.ones((len(INFO_KEYS), self.num_envs), dtype=bool)  # one allocation, one row per key
         infos: dict[str, Any] = {}

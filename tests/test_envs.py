@@ -372,6 +372,31 @@ def test_forward_reward_follows_forward_velocity(env_id):
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
+def test_excluding_the_root_xy_position_drops_exactly_those_two_observations(env_id):
+    """``exclude_current_positions_from_observation`` (Gymnasium's keyword): the observation is the full state without
+    ``qpos[0:2]``; the trajectory, the rewards and every ``info`` value stay those of the full-state env."""
+    actions = np.random.default_rng(1).uniform(-3, 3, size=(400, SPECS[env_id][2])).astype(np.float32)
+    actions[40] = np.nan  # an unstable step returns the last finite observation: still without x-y
+    full, part = gym.make(env_id), gym.make(env_id, exclude_current_positions_from_observation=True)
+    assert part.observation_space.shape == (full.observation_space.shape[0] - 2,)
+    (obs_f, info_f), (obs_p, info_p) = full.reset(seed=5), part.reset(seed=5)
+    np.testing.assert_array_equal(obs_p, obs_f[2:])
+    assert info_p == info_f
+    resets = 0
+    for action in actions:
+        out_f, out_p = full.step(action), part.step(action)
+        np.testing.assert_array_equal(out_p[0], out_f[0][2:])
+        assert out_p[0].shape == part.observation_space.shape and out_p[0].flags.owndata
+        assert out_p[1:4] == out_f[1:4] and out_p[4] == out_f[4]
+        assert out_p[4]["x_position"] == full.unwrapped.data.qpos[0] or out_p[4]["unstable"]
+        if out_f[2] or out_f[3]:
+            resets += 1
+            (obs_f, _), (obs_p, _) = full.reset(), part.reset()
+            np.testing.assert_array_equal(obs_p, obs_f[2:])
+    assert resets >= 2  # the comparison crossed episode ends
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
 def test_same_seed_same_actions_same_trajectory(env_id):
     actions = np.random.default_rng(0).uniform(-1, 1, size=(100, SPECS[env_id][2])).astype(np.float32)
 
@@ -604,18 +629,25 @@ GOOD_KWARGS = dict(
     reset_noise_scale=0.02,
     terminate_when_fallen=True,
 )
-BAD_KWARGS = [
-    (name, value)
-    for name in (
-        "forward_reward_weight",
-        "ctrl_cost_weight",
-        "impact_cost_weight",
-        "alive_reward",
-        "fall_threshold",
-        "reset_noise_scale",
-    )
-    for value in (np.nan, np.inf, -np.inf, -1e-3, "1")
-] + [("frame_skip", 0), ("frame_skip", -2), ("frame_skip", 1.5), ("frame_skip", True), ("terminate_when_fallen", "no")]
+BAD_KWARGS = (
+    [
+        (name, value)
+        for name in (
+            "forward_reward_weight",
+            "ctrl_cost_weight",
+            "impact_cost_weight",
+            "alive_reward",
+            "fall_threshold",
+            "reset_noise_scale",
+        )
+        for value in (np.nan, np.inf, -np.inf, -1e-3, "1")
+    ]
+    + [("frame_skip", 0), ("frame_skip", -2), ("frame_skip", 1.5), ("frame_skip", True), ("terminate_when_fallen", "no")]
+    + [
+        ("exclude_current_positions_from_observation", 1),
+        ("exclude_current_positions_from_observation", "yes"),
+    ]
+)
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

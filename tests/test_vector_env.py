@@ -47,9 +47,9 @@ def gymnasium_time_limit() -> type[gym.wrappers.TimeLimit]:
     return cls
 
 
-def single_env(env_id: str, limit: int = LIMIT) -> gym.Env:
-    """``gym.make(env_id, max_episode_steps=limit)`` with Gymnasium's own TimeLimit outermost."""
-    env = gym.make(env_id, max_episode_steps=limit)
+def single_env(env_id: str, limit: int = LIMIT, **kwargs: Any) -> gym.Env:
+    """``gym.make(env_id, max_episode_steps=limit, **kwargs)`` with Gymnasium's own TimeLimit outermost."""
+    env = gym.make(env_id, max_episode_steps=limit, **kwargs)
     assert isinstance(env, gym.wrappers.TimeLimit)
     return gymnasium_time_limit()(env.env, limit)
 
@@ -65,7 +65,7 @@ def make_pair(
         max_episode_steps=LIMIT,
         **kwargs,
     )
-    single = SyncVectorEnv([lambda: single_env(env_id) for _ in range(n_envs)], autoreset_mode=mode)
+    single = SyncVectorEnv([lambda: single_env(env_id, **kwargs) for _ in range(n_envs)], autoreset_mode=mode)
     return batched, single
 
 
@@ -87,8 +87,10 @@ def assert_same_infos(batched: dict[str, Any], single: dict[str, Any]) -> None:
 
 @pytest.mark.parametrize("env_id", gae_envs.ENV_IDS)
 @pytest.mark.parametrize("mode", list(AutoresetMode))
-def test_batch_of_n_equals_n_single_envs(env_id: str, mode: AutoresetMode) -> None:
-    batched, single = make_pair(env_id, mode)
+@pytest.mark.parametrize("exclude_xy", [False, True])
+def test_batch_of_n_equals_n_single_envs(env_id: str, mode: AutoresetMode, exclude_xy: bool) -> None:
+    batched, single = make_pair(env_id, mode, exclude_current_positions_from_observation=exclude_xy)
+    assert batched.single_observation_space == single.single_observation_space
     n_actions = batched.single_action_space.shape[0]
     obs_b, info_b = batched.reset(seed=11)
     obs_s, info_s = single.reset(seed=11)

@@ -344,7 +344,12 @@ class ResumableExperimentManager(ExperimentManager):
         policy_kwargs = hyperparams.get("policy_kwargs")
         if isinstance(policy_kwargs, dict) and isinstance(policy_kwargs.get("activation_fn"), str):
             hyperparams = {**hyperparams, "policy_kwargs": {**policy_kwargs, "activation_fn": activation(policy_kwargs)}}
-        return super()._preprocess_hyperparams(hyperparams)
+        processed = super()._preprocess_hyperparams(hyperparams)
+        if self._eval_env_kwargs_args is None:
+            # rl-zoo3 2.9 binds the evaluation env's keywords to --env-kwargs before it reads the entry's
+            # env_kwargs, so the evaluation env missed the entry's (the YAML's) keywords; it gets them here
+            self.eval_env_kwargs = self.env_kwargs
+        return processed
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         if self.resume_from is None or eval_env or no_log:

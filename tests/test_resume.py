@@ -192,3 +192,20 @@ def test_logs_cut_back_to_the_checkpoint(tmp_path):
     assert kept is not None and kept["timesteps"].tolist() == [256, 512] and kept["results"].shape == (2, 2)
     (tmp_path / "evaluations.npz").write_bytes(b"PK\x03\x04cut")  # written when the kill came
     assert _cut_evaluations(tmp_path, 512) is None
+
+
+def test_evaluation_env_gets_the_entry_env_kwargs(tmp_path):
+    """An entry's ``env_kwargs`` reach the evaluation env too (rl-zoo3 2.9 gave them only to the training envs):
+    with the robots' observation without x-y (19 dims instead of 21), evaluating on the full-state env would fail."""
+    entry = {
+        "policy": "MlpPolicy", "n_timesteps": 256, "n_envs": 2, "n_steps": 64, "normalize": True,
+        "env_kwargs": {"exclude_current_positions_from_observation": True, "max_episode_steps": 40},
+    }  # fmt: skip
+    conf = tmp_path / "conf.yml"
+    conf.write_text(yaml.safe_dump({"GaeTARS-v0": entry}))
+    args = ["train", "--env", "GaeTARS-v0", "-f", str(tmp_path), "-conf", str(conf), "--seed", "0", "--device", "cpu"]
+    assert main([*args, "--eval-freq", "128", "--eval-episodes", "2"]) == 0
+    (run,) = (tmp_path / "gae_trpo").iterdir()
+    evaluations = np.load(run / "evaluations.npz")
+    assert evaluations["timesteps"].tolist() == [128, 256]
+    assert evaluations["ep_lengths"].max() <= 40  # the entry's time limit, not the default 1000

@@ -32,6 +32,8 @@ ASSETS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 _BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
 _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
 _BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
+#: the three counters, consecutive in mjtWarning: one slice of ``data.warning.number`` (one ``tolist()`` a step)
+INSTABILITY_WARNINGS = slice(_BADQPOS, _BADQACC + 1)
 _QPOS_QVEL = int(mujoco.mjtState.mjSTATE_QPOS) | int(mujoco.mjtState.mjSTATE_QVEL)  # qpos then qvel
 
 
@@ -134,7 +136,7 @@ class GaeLocomotionEnv(MujocoEnv):
         self._caller_unstable = self._terms.caller_unstable
         self._sensor_view = self.data.sensordata  # views of MjData's own arrays
         self._ctrl = self.data.ctrl
-        self._warning_number = self.data.warning.number  # MuJoCo's warning counters
+        self._instability_counters = self.data.warning.number[INSTABILITY_WARNINGS]  # a view of MuJoCo's counters
         self._action_shape = (self.model.nu,)
         self._control_dt = self.dt
         self._half_timestep = 0.5 * self.model.opt.timestep
@@ -157,8 +159,7 @@ class GaeLocomotionEnv(MujocoEnv):
         return np.concatenate([self.data.qpos, self.data.qvel])
 
     def _instability_count(self) -> int:
-        number = self._warning_number
-        return int(number[_BADQPOS]) + int(number[_BADQVEL]) + int(number[_BADQACC])
+        return sum(self._instability_counters.tolist())
 
     # ------------------------------------------------------------------ step
 

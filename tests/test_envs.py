@@ -17,7 +17,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import gae_envs
-from gae_envs.base import GaeLocomotionEnv
+from gae_envs.base import INSTABILITY_WARNINGS, GaeLocomotionEnv
 from gae_envs.humanoid import GaeHumanoidEnv
 from gae_envs.tars import GaeTARSEnv
 from gae_envs.terms import StepTerms, compute_step, validate_env_kwargs
@@ -559,6 +559,21 @@ def test_forced_instability_ends_the_episode(env_id, bad_value, tmp_path, monkey
     # a fresh episode is healthy again
     env.reset(seed=1)
     assert not env.step(zero_action(env))[4]["unstable"]
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_only_the_bad_state_warnings_flag_a_step(env_id):
+    """The step reads MuJoCo's BADQPOS, BADQVEL and BADQACC counters as one slice: any of them raised since the last
+    step (here by hand, as ``set_state``'s ``mj_forward`` would) flags the step unstable; any other warning does not."""
+    names = [mujoco.mjtWarning(i).name for i in range(int(mujoco.mjtWarning.mjNWARNING))]
+    assert names[INSTABILITY_WARNINGS] == ["mjWARN_BADQPOS", "mjWARN_BADQVEL", "mjWARN_BADQACC"]
+    env = make_unwrapped(env_id)
+    for name in names:
+        env.reset(seed=0)
+        env.data.warning[int(getattr(mujoco.mjtWarning, name))].number += 1
+        _, _, terminated, _, info = env.step(zero_action(env))
+        flagged = name in names[INSTABILITY_WARNINGS]
+        assert info["unstable"] is flagged and terminated is flagged, name
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -16,7 +16,10 @@ interleaved in chunks of 1000 steps and timed in process CPU time, so that the l
 shared machine hits them alike. It prints µs per step of each and the ratios env/physics (over all steps,
 and the median over chunks), and the physics time of the same states with the solver's warm start enabled
 and disabled (whatever the MJCF says).
-``--profile DIR`` writes a pyinstrument text profile of the raw env's steps per robot.
+``--profile DIR`` writes a pyinstrument text profile of the raw env's steps per robot. ``--breakdown`` splits the raw
+step's CPU time into ``compute_step`` (the reward terms), ``mj_step`` (the physics, as it runs inside the step) and
+``mj_getState``, each timed where ``gae_envs.base`` calls it (a timing wrapper, its own cost measured and
+subtracted), and the rest (the step's own Python: copies, warning counters, observation, ``info``).
 
     OMP_NUM_THREADS=1 python benchmarks/env_step.py --steps 20000 --json benchmarks/results/env_step/after.json
 """
@@ -126,6 +129,86 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
     }
 
 
+def breakdown(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict[str, Any]:
+    """CPU µs per raw step in ``compute_step``, ``mj_step`` and ``mj_getState`` and the rest, and the same states'
+    physics alone (``replay_physics``).
+
+    Two envs from the same seed and actions: one steps as is (the total), the other with the three functions wrapped
+    in a thread-CPU-time timer where ``gae_envs.base`` looks them up (the parts), chunk by chunk, alternating. A
+    wrapper's timer pair, timed around nothing, is subtracted from each call it timed.
+    """
+    import gae_envs.base as base
+
+    clock = time.thread_time_ns
+    spent = dict.fromkeys(("compute_step", "mj_step", "mj_getState"), 0)
+    calls = dict.fromkeys(spent, 0)
+
+    def timed(name: str, function: Any) -> Any:
+        def wrapper(*args: Any) -> Any:
+            start = clock()
+            result = function(*args)
+            spent[name] += clock() - start
+            calls[name] += 1
+            return result
+
+        return wrapper
+
+    empty = 0
+    for _ in range(10000):
+        start = clock()
+        empty += clock() - start
+    pair_ns = empty / 10000
+    plain: Any = gym.make(env_id).unwrapped
+    wrapped: Any = gym.make(env_id).unwrapped
+    rng = np.random.default_rng(seed)
+    nu = plain.action_space.shape[0]
+    if policy == "zero":
+        actions = np.zeros((steps, nu), dtype=np.float32)
+    else:
+        actions = rng.uniform(-1.0, 1.0, size=(steps, nu)).astype(np.float32)
+    warm_in_model = not (plain.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_WARMSTART))
+    plain.reset(seed=seed)
+    wrapped.reset(seed=seed)
+    patches = {"compute_step": base, "mj_step": base.mujoco, "mj_getState": base.mujoco}
+    total = physics = 0.0
+    for begin in range(0, steps, chunk):
+        part = actions[begin : begin + chunk]
+        states = np.zeros((len(part), mujoco.mj_stateSize(plain.model, STATE)))
+        total += run_env(plain, plain, part, states)
+        physics += replay_physics(plain.model, states, part, plain.frame_skip, warmstart=warm_in_model)
+        originals = {name: getattr(module, name) for name, module in patches.items()}
+        try:
+            for name, module in patches.items():
+                setattr(module, name, timed(name, originals[name]))
+            run_env(wrapped, wrapped, part, None)
+        finally:
+            for name, module in patches.items():
+                setattr(module, name, originals[name])
+    parts = {name: (spent[name] - pair_ns * calls[name]) / steps / 1000 for name in patches}
+    us = 1e6 * total / steps
+    return {
+        "env": env_id,
+        "policy": policy,
+        "raw_env_us": us,
+        "physics_us": 1e6 * physics / steps,
+        **{f"{name}_us": value for name, value in parts.items()},
+        "rest_us": us - sum(parts.values()),
+    }
+
+
+def print_breakdown(rows: list[dict[str, Any]]) -> None:
+    print(
+        "| env | actions | raw env.step µs | physics alone µs | mj_step in the step µs | compute_step µs | mj_getState µs "
+        "| rest µs |"
+    )
+    print("|" + "---|" * 8)
+    for r in rows:
+        print(
+            f"| {r['env']} | {r['policy']} | {r['raw_env_us']:.1f} | {r['physics_us']:.1f} | {r['mj_step_us']:.1f} "
+            f"| {r['compute_step_us']:.1f} | {r['mj_getState_us']:.1f} | {r['rest_us']:.1f} |"
+        )
+
+
 def profile(env_id: str, steps: int, out_dir: str) -> None:
     from pyinstrument import Profiler
 
@@ -152,8 +235,12 @@ def main() -> None:
     parser.add_argument("--chunk", type=int, default=1000, help="steps per interleaved chunk")
     parser.add_argument("--json", default=None, help="write the results here")
     parser.add_argument("--profile", default=None, help="folder for pyinstrument text profiles of the raw env")
+    parser.add_argument("--breakdown", action="store_true", help="only split the raw step's CPU time into its parts")
     args = parser.parse_args()
 
+    if args.breakdown:
+        print_breakdown([breakdown(e, p, args.steps, args.seed, args.chunk) for e in args.envs for p in args.policies])
+        return
     rows = [measure(env_id, policy, args.steps, args.seed, args.chunk) for env_id in args.envs for policy in args.policies]
     header = "| env | actions | physics µs/step | raw env.step µs | ratio (chunk median) | gym.make env.step µs | ratio "
     header += "| physics warmstart on / off µs |"

@@ -43,7 +43,9 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
 
     ## Observation Space
     ``Box(-inf, inf, (21,), float64)``: the full MuJoCo state, ``qpos`` (11) then ``qvel`` (10), the 21
-    state dimensions of the paper. Nothing is excluded: the x-y position of the axle is observed.
+    state dimensions of the paper, the x-y position of the axle included. With
+    ``exclude_current_positions_from_observation=True`` (Gymnasium's keyword for its MuJoCo tasks) the observation
+    is the state without ``qpos[0:2]``, rows 2 onward of the table below; ``info["x_position"]`` stays.
 
     | Num   | Observation                                                | Unit  |
     |-------|------------------------------------------------------------|-------|
@@ -127,6 +129,7 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     | `fall_threshold`        | float | 0.3                | axle height (m) below which the robot has fallen        |
     | `terminate_when_fallen` | bool  | True               | whether falling ends the episode                        |
     | `reset_noise_scale`     | float | 0.02               | half-width of the uniform reset noise                   |
+    | `exclude_current_positions_from_observation` | bool | False | leave the root's x-y position out of the observation |
     | `camera_name`           | str   | "track"            | camera for rgb/depth rendering (tracks the robot)       |
     | `**kwargs`              |       |                    | ``render_mode``, ``width``, ``height``, ``camera_id``   |
 

@@ -40,8 +40,15 @@ from render_previews import load_policy
 from sweep_report import METRIC_LABELS, curves
 
 from sb3_gae import plots
+from sb3_gae.runs import saved_env_kwargs, saved_hyperparams
 
 PANELS = [("return_mean", "return"), ("length_mean", "episode length"), ("x_velocity_mean", METRIC_LABELS["x_velocity_mean"])]
+
+
+def run_env_kwargs(config_dir: Path) -> dict[str, Any]:
+    """The env keywords the run trained with (its ``config.yml`` entry, or ``--env-kwargs`` from ``args.yml``)."""
+    hyperparams, _ = saved_hyperparams(str(config_dir))
+    return saved_env_kwargs(str(config_dir), hyperparams)
 
 
 def find_files(folder: Path) -> dict[str, Any]:
@@ -64,8 +71,10 @@ def find_files(folder: Path) -> dict[str, Any]:
             raise FileNotFoundError(f"no model.zip, {env_id}.zip or checkpoint in {folder}")
         model = checkpoints[-1]
         stats = folder / f"rl_model_vecnormalize_{model.stem.split('_')[2]}_steps.pkl"
+    config_dir = folder / env_id if (folder / env_id / "config.yml").exists() else folder
     return {
         "env": env_id,
+        "env_kwargs": run_env_kwargs(config_dir),
         "curve": folder / "curve.jsonl",
         "model": model,
         "vecnormalize": stats if stats.exists() else None,
@@ -106,7 +115,7 @@ def run_episode(env: gym.Env, policy: Any, seed: int, every: int = 0) -> tuple[d
 
 
 def evaluate(files: dict[str, Any], episodes: int, every: int, width: int, height: int) -> tuple[dict, list]:
-    env = gym.make(files["env"], render_mode="rgb_array", width=width, height=height)
+    env = gym.make(files["env"], **{**files["env_kwargs"], "render_mode": "rgb_array", "width": width, "height": height})
     stats = str(files["vecnormalize"]) if files["vecnormalize"] else None
     policy = load_policy(str(files["model"]), stats, env)  # the statistics are only read: frozen
     results: list[dict[str, float]] = []

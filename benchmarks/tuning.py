@@ -1,0 +1,149 @@
+"""
+The Optuna studies of ``sb3-gae train -optimize`` (issue 15 item 3): a summary to commit, and stale trials released.
+
+rl-zoo3 writes its report (``report_*.csv``) only when the whole search ends; a search on this 2-core machine
+runs over several sessions, killed at each end. Its journal file (``--storage path.log``) keeps every finished
+trial, so this script reads the study from the storage instead:
+
+- ``summary``: ``trials.csv`` (every trial: number, state, value, duration, parameters), ``best.json`` (the best
+  complete trial, its raw parameters and the GAETRPO keywords they mean, through the zoo's own converter) and
+  ``summary.md`` (counts by state, the command, the five best trials) in ``--out``;
+- ``release``: trials left ``RUNNING`` by a killed search are marked ``FAIL``, so that ``--max-total-trials`` counts
+  only the trials that exist. Run it only while no search of the study is running.
+
+    sb3-gae train --algo gae_trpo --env Hopper-v5 -optimize --max-total-trials 24 --n-trials 24 -n 1000000 \\
+        --n-evaluations 10 --eval-episodes 5 --sampler tpe --pruner median --n-startup-trials 8 \\
+        --storage benchmarks/results/tuning/Hopper-v5.log --study-name gae_trpo-Hopper-v5 -f logs/tuning
+    python benchmarks/tuning.py summary benchmarks/results/tuning/Hopper-v5.log --study gae_trpo-Hopper-v5 \\
+        --out benchmarks/results/tuning/Hopper-v5
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import optuna
+from optuna.trial import FrozenTrial, TrialState
+
+
+def load_study(storage: str, study_name: str) -> optuna.Study:
+    """The study in a journal file (a path ending in ``.log``, as rl-zoo3 names them) or an RDB URL."""
+    backend: Any = storage
+    if storage.endswith(".log"):
+        if not Path(storage).is_file():
+            raise FileNotFoundError(f"no journal file {storage}")
+        backend = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))  # type: ignore[attr-defined]
+    return optuna.load_study(study_name=study_name, storage=backend)
+
+
+def _duration_s(trial: FrozenTrial) -> float | None:
+    if trial.datetime_start is None or trial.datetime_complete is None:
+        return None
+    return (trial.datetime_complete - trial.datetime_start).total_seconds()
+
+
+def summarize(study: optuna.Study, out: Path, top: int = 5) -> dict[str, Any]:
+    """Write ``trials.csv``, ``best.json`` and ``summary.md`` of ``study`` into ``out``; :return: the best record."""
+    from sb3_gae.zoo import convert_gae_trpo_params
+
+    trials = study.get_trials(deepcopy=False)
+    names = sorted({name for trial in trials for name in trial.params})
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "trials.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["number", "state", "value", "duration_s", "last_step", *names])
+        for trial in trials:
+            last = max(trial.intermediate_values) if trial.intermediate_values else ""
+            writer.writerow([trial.number, trial.state.name, trial.value, _duration_s(trial), last,
+                             *(trial.params.get(name, "") for name in names)])  # fmt: skip
+    complete = sorted(
+        (t for t in trials if t.state == TrialState.COMPLETE and t.value is not None),
+        key=lambda t: -float(t.value),  # type: ignore[arg-type]
+    )
+    counts = {state.name: sum(t.state == state for t in trials) for state in TrialState}
+    best: dict[str, Any] = {"study": study.study_name, "trials": counts, "command": study.user_attrs.get("command")}
+    if complete:
+        winner = complete[0]
+        kwargs = convert_gae_trpo_params(winner.params)
+        best.update(
+            number=winner.number,
+            value=winner.value,
+            params=winner.params,
+            gae_trpo_kwargs={key: _plain(value) for key, value in kwargs.items()},
+            duration_s=_duration_s(winner),
+        )
+    (out / "best.json").write_text(json.dumps(best, indent=1, sort_keys=True) + "\n")
+    lines = [
+        f"# Optuna study `{study.study_name}`",
+        "",
+        f"Command: `{best['command']}`",
+        "",
+        "Trials by state: " + ", ".join(f"{name} {n}" for name, n in counts.items() if n),
+        "",
+        "Objective: rl-zoo3's, the mean return of the trial's last deterministic evaluation.",
+        "",
+        f"| rank | trial | value | minutes | {' | '.join(names)} |",
+        "|" + "---|" * (4 + len(names)),
+    ]
+    for rank, trial in enumerate(complete[:top], start=1):
+        minutes = (_duration_s(trial) or float("nan")) / 60
+        values = " | ".join(_cell(trial.params.get(name, "")) for name in names)
+        lines.append(f"| {rank} | {trial.number} | {trial.value:.1f} | {minutes:.1f} | {values} |")
+    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    return best
+
+
+def _plain(value: Any) -> Any:
+    """A JSON value: classes (the activation) by their name, mappings and lists element-wise."""
+    if isinstance(value, dict):
+        return {key: _plain(item) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(item) for item in value]
+    if isinstance(value, type):
+        return value.__name__
+    return value
+
+
+def _cell(value: Any) -> str:
+    return f"{value:.3g}" if isinstance(value, float) else str(value)
+
+
+def release(study: optuna.Study) -> list[int]:
+    """Mark the study's ``RUNNING`` trials ``FAIL`` (their search was killed); :return: their numbers."""
+    released = []
+    for trial in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        study._storage.set_trial_state_values(trial._trial_id, state=TrialState.FAIL)
+        released.append(trial.number)
+    return released
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").strip().split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, text in (("summary", "trials.csv, best.json and summary.md"), ("release", "RUNNING trials -> FAIL")):
+        command = sub.add_parser(name, help=text)
+        command.add_argument("storage", help="journal file (*.log) or RDB URL")
+        command.add_argument("--study", required=True, help="the study name (--study-name of the search)")
+        if name == "summary":
+            command.add_argument("--out", required=True, type=Path)
+    args = parser.parse_args(argv)
+    try:
+        study = load_study(args.storage, args.study)
+    except (FileNotFoundError, KeyError) as e:
+        print(f"tuning: {e}", file=sys.stderr)
+        return 2
+    if args.command == "release":
+        print(f"released (RUNNING -> FAIL): {release(study)}")
+        return 0
+    best = summarize(study, args.out)
+    print(json.dumps({key: best.get(key) for key in ("trials", "number", "value")}))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

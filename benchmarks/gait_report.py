@@ -97,28 +97,49 @@ def plot_curves(curve_path: Path, env_id: str, output: Path) -> None:
     plots.save(fig, output, dpi=80)
 
 
-def run_episode(env: gym.Env, policy: Any, seed: int, every: int = 0) -> tuple[dict[str, float], list[np.ndarray]]:
-    """One deterministic episode: its length, return and mean ``x_velocity``; every ``every``-th frame."""
+def run_episode(env: gym.Env, policy: Any, seed: int, every: int = 0) -> tuple[dict[str, Any], list[np.ndarray]]:
+    """One deterministic episode: its length, return, mean ``x_velocity`` and gait (:func:`gait_stats`); every
+    ``every``-th frame."""
     obs, _ = env.reset(seed=seed)
+    robot: Any = env.unwrapped  # a gae_envs robot: its model, data and sensor layout
     frames: list[np.ndarray] = []
     speeds: list[float] = []
+    touching, angles = [], []
     total, steps, done = 0.0, 0, False
     while not done:
         if every and steps % every == 0:
             frames.append(np.asarray(env.render()))
         obs, reward, terminated, truncated, info = env.step(policy(obs))
         speeds.append(float(info["x_velocity"]))
+        # the feet's (blocks') contact sensors: a net force on a foot means it touches the floor
+        touching.append(np.linalg.norm(robot.data.sensordata[robot.layout.impact], axis=1) > 0.0)
+        angles.append(robot.data.qpos[7:].copy())
         total += float(reward)
         steps += 1
         done = terminated or truncated
-    return {"length": steps, "return": total, "forward_speed": float(np.mean(speeds))}, frames
+    result: dict[str, Any] = {"length": steps, "return": total, "forward_speed": float(np.mean(speeds))}
+    result["gait"] = gait_stats(robot.model, np.array(touching), np.array(angles))
+    return result, frames
+
+
+def gait_stats(model: Any, touching: np.ndarray, angles: np.ndarray) -> dict[str, Any]:
+    """How the robot moves: the fraction of steps each foot (block) touches the floor, the fraction with none on it
+    (flight: hopping or running), and each hinge's swing (standard deviation of its angle, degrees)."""
+    sensors = [model.sensor(i).name for i in range(model.nsensor)]
+    feet = [name.removeprefix("impact_") for name in sensors if name.startswith("impact_")]  # the layout's order
+    hinges = [model.joint(j).name for j in range(1, model.njnt)]
+    return {
+        "contact_fraction": dict(zip(feet, touching.mean(axis=0).round(3).tolist(), strict=True)),
+        "flight_fraction": round(float((~touching.any(axis=1)).mean()), 3),
+        "hinge_swing_deg": dict(zip(hinges, np.degrees(angles.std(axis=0)).round(1).tolist(), strict=True)),
+    }
 
 
 def evaluate(files: dict[str, Any], episodes: int, every: int, width: int, height: int) -> tuple[dict, list]:
     env = gym.make(files["env"], **{**files["env_kwargs"], "render_mode": "rgb_array", "width": width, "height": height})
     stats = str(files["vecnormalize"]) if files["vecnormalize"] else None
     policy = load_policy(str(files["model"]), stats, env)  # the statistics are only read: frozen
-    results: list[dict[str, float]] = []
+    results: list[dict[str, Any]] = []
     frames: list[np.ndarray] = []
     for episode in range(episodes):
         result, shot = run_episode(env, policy, seed=1000 + episode, every=every if episode == 0 else 0)
@@ -126,7 +147,13 @@ def evaluate(files: dict[str, Any], episodes: int, every: int, width: int, heigh
         frames = frames or shot
     env.close()
     summary = {key: float(np.mean([r[key] for r in results])) for key in ("length", "return", "forward_speed")}
-    return {"episodes": results, "mean": summary, "model": str(files["model"]), "vecnormalize": stats}, frames
+    gait: dict[str, Any] = {
+        key: {name: round(float(np.mean([r["gait"][key][name] for r in results])), 3) for name in results[0]["gait"][key]}
+        for key in ("contact_fraction", "hinge_swing_deg")
+    }
+    gait["flight_fraction"] = round(float(np.mean([r["gait"]["flight_fraction"] for r in results])), 3)
+    evaluation = {"episodes": results, "mean": summary, "gait_mean": gait}
+    return {**evaluation, "model": str(files["model"]), "vecnormalize": stats}, frames
 
 
 def write_media(frames: Sequence[np.ndarray], n_strip: int, fps: float, out: Path, max_frames: int) -> None:

@@ -21,7 +21,8 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     and 4 actions).
     Four upright rectangular blocks (1.0 m tall, 0.16 m deep, 0.09 m wide, 2 kg each) stand side by
     side and hang through their centres on one shared horizontal axle (along y, 0.5 kg). The axle is the
-    free-floating root; each block turns about it on its own hinge (±90°), driven by its own motor.
+    free-floating root; each block turns about it on its own hinge (±90°), driven by its own motor. The
+    inner blocks hang at y = ±0.05 m, the outer ones at ±0.25 m: the stance is 0.59 m wide.
     Blocks touch the floor, not each other. With no action the robot stands on its four block ends.
     The goal is to move forward (along +x) as fast as possible, with little torque and gentle impacts
     of the block ends, without collapsing: the design gives no hint of a gait (the paper's policy
@@ -34,10 +35,10 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
 
     | Num | Actuator (hinge)    | Block position (y)  | Gear (N m) |
     |-----|---------------------|---------------------|------------|
-    | 0   | hinge_outer_left    | +0.15 m             | 30         |
+    | 0   | hinge_outer_left    | +0.25 m             | 30         |
     | 1   | hinge_inner_left    | +0.05 m             | 30         |
     | 2   | hinge_inner_right   | −0.05 m             | 30         |
-    | 3   | hinge_outer_right   | −0.15 m             | 30         |
+    | 3   | hinge_outer_right   | −0.25 m             | 30         |
 
     A positive torque turns the block about +y: its bottom end swings backward (−x), its top forward.
 
@@ -137,6 +138,10 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     argument otherwise: :func:`gae_envs.terms.validate_env_kwargs`).
 
     ## Version History
+    * v0 (sb3-gae 0.1, unreleased; changed in place again): the outer blocks hang at y = ±0.25 m (were ±0.15 m,
+      a stance 0.39 m wide), because the policies learned on the narrow stance toppled sideways after 4–9 s
+      (the axle tilting past 50° over about half a second, ``benchmarks/results/gait/README.md``); the
+      ``exclude_current_positions_from_observation`` keyword. Results made before this change say so.
     * v0 (sb3-gae 0.1, unreleased; changed in place): the impact term is the blocks' net force in excess
       of the weight (was the squared contact force of each block); alive bonus 1.0 (was 0.05); the reset
       rests the lowest block on the floor; a non-finite action is unstable and ends the episode; the terms

@@ -331,22 +331,24 @@ def test_impact_term_is_zero_when_standing_and_large_at_a_touchdown(env_id):
     env = make_unwrapped(env_id)
     env.reset(seed=0)
     standing, load = [], []
-    for _ in range(100):
+    steps, settled = {"GaeHumanoid-v0": (100, 60), "GaeTARS-v0": (300, 200)}[env_id]  # the humanoid falls by ≈ 130
+    for _ in range(steps):
         _, _, terminated, _, info = env.step(zero_action(env))
         assert not terminated
         standing.append(-info["reward_impact"])
         load.append(np.linalg.norm(sum(env.data.sensordata[group] for group in env.layout.impact)))
-    # quiet support once the start has settled: far below a thousandth of the alive bonus per step
-    assert max(standing[60:]) < 1e-3 * env.coefs.alive_reward
+    # quiet support once the start has settled (TARS rocks on its wide stance for up to ≈ 2 s after the reset
+    # noise): far below a thousandth of the alive bonus per step
+    assert max(standing[settled:]) < 1e-3 * env.coefs.alive_reward
     # meanwhile the feet carry the robot's weight: the term is not a cost on the static load
-    assert np.mean(load[60:]) == pytest.approx(env.layout.weight, rel=0.05)
+    assert np.mean(load[settled:]) == pytest.approx(env.layout.weight, rel=0.05)
 
     qpos = env.data.qpos.copy()
     qpos[2] += 0.3  # drop from 30 cm
     env.set_state(qpos, np.zeros(env.model.nv))
     landing = [-env.step(zero_action(env))[4]["reward_impact"] for _ in range(40)]
     assert max(landing) > 0.2 * env.coefs.alive_reward
-    assert max(landing) > 1e3 * max(standing[60:])
+    assert max(landing) > 1e3 * max(standing[settled:])
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

@@ -41,11 +41,11 @@ CartPole-v1:
 # bonus sets their scale), initial log-std −0.5 (action std 0.61 instead of 1), δ = 0.01 and ε = 0.05
 # unchanged (not piloted). Against 16 envs × 1024, log-std 0, δ = 0.02 it reached the same episode
 # length per step (≈ 215 steps at 1.8M) sooner in wall time.
-# Budget: humanoid 1.5e7 steps, TARS 1e7 (issue 13's ceiling is 1e7; the humanoid needs more, see below).
-# Measured, deterministic, 10 episodes per seed (target: ≥ 800 steps at ≥ 1.0 m/s humanoid, ≥ 0.8 m/s TARS):
-# humanoid (alive bonus 2.0) at 1e7 steps: all 3 seeds 1000 steps, at 0.87 / 1.41 / 1.03 m/s (seed 0 short of
-# 1.0); at 1.5e7 steps all 3 meet it (README "Gaits"). TARS at 1e7: 648 / 578 / 898 steps at 0.94 / 0.89 /
-# 0.68 m/s: missed on every seed (benchmarks/results/gait/README.md).
+# Budget: 1.5e7 steps for both robots (issue 13's ceiling is 1e7; each robot has one seed short of the target
+# at 1e7). Measured, deterministic, 10 episodes per seed (target: ≥ 800 steps at ≥ 1.0 m/s humanoid, ≥ 0.8 m/s
+# TARS): humanoid (alive bonus 2.0) at 1e7 steps: all 3 seeds 1000 steps, at 0.87 / 1.41 / 1.03 m/s (seed 0
+# short of 1.0); TARS (outer blocks at ±0.25 m) at 1e7: 1000 / 953 / 713 steps at 1.08 / 1.03 / 0.71 m/s
+# (seed 2 short). At 1.5e7 see README "Gaits" and benchmarks/results/gait/README.md.
 GaeHumanoid-v0: &paper-robot
   <<: *gae-defaults
   n_envs: 32               # sb3-gae: batched on mujoco.rollout (docs/vector_envs.md)
@@ -57,7 +57,6 @@ GaeHumanoid-v0: &paper-robot
 
 GaeTARS-v0:
   <<: *paper-robot
-  n_timesteps: !!float 1e7
   gae_lambda: 0.98         # Paper Fig. 5: λ = 0.98 fastest; λ = 1 reached a comparable final policy
 
 # === Gymnasium MuJoCo -v5 tasks (not in the paper; untuned) ===

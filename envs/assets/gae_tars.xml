@@ -8,8 +8,9 @@
 
   Frame: x forward, y to the robot's left, z up. Standing reference: all blocks upright on their ends,
   axle at z = 0.5 m, hinge angles 0. Blocks: 1.0 m tall, 0.16 m deep (x), 0.09 m wide (y), 2 kg each;
-  axle 0.5 kg; 8.5 kg in all. Blocks do not collide with each other (they share the axle 1 cm apart),
-  only with the floor.
+  axle 0.5 kg; 8.5 kg in all. The inner blocks hang at y = ±0.05 m, the outer ones at ±0.25 m (the stance is
+  0.59 m wide; it was 0.39 m with the outer blocks at ±0.15 m, over which the learned gaits toppled sideways).
+  Blocks do not collide with each other, only with the floor.
 -->
 <mujoco model="gae_tars">
   <compiler angle="degree" autolimits="true"/>
@@ -54,9 +55,9 @@
       <light name="spot" mode="trackcom" pos="0.8 -0.6 3" dir="-0.27 0.2 -1" diffuse="0.6 0.6 0.6" specular="0.1 0.1 0.1" cutoff="45" castshadow="true"/>
       <!-- tracking camera: follows the centre of mass, looks at the robot from its front right -->
       <camera name="track" mode="trackcom" pos="1.7 -2 0.45" xyaxes="0.762 0.648 0 -0.121 0.143 0.982"/>
-      <geom name="axle" type="cylinder" fromto="0 -0.205 0 0 0.205 0" size="0.02" mass="0.5" rgba="0.2 0.2 0.22 1"/>
+      <geom name="axle" type="cylinder" fromto="0 -0.305 0 0 0.305 0" size="0.02" mass="0.5" rgba="0.2 0.2 0.22 1"/>
 
-      <body name="block_outer_left" pos="0 0.15 0">
+      <body name="block_outer_left" pos="0 0.25 0">
         <joint name="hinge_outer_left"/>
         <geom name="block_outer_left" class="block"/>
         <geom name="trim_outer_left" class="trim" pos="0 0 0.3"/>
@@ -71,7 +72,7 @@
         <geom name="block_inner_right" class="block"/>
         <geom name="trim_inner_right" class="trim" pos="0 0 0.3"/>
       </body>
-      <body name="block_outer_right" pos="0 -0.15 0">
+      <body name="block_outer_right" pos="0 -0.25 0">
         <joint name="hinge_outer_right"/>
         <geom name="block_outer_right" class="block"/>
         <geom name="trim_outer_right" class="trim" pos="0 0 0.3"/>

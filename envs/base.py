@@ -163,9 +163,6 @@ class GaeLocomotionEnv(MujocoEnv):
         """Height of the root body's origin (m): ``qpos[2]``."""
         return float(self.data.qpos[2])
 
-    def _get_obs(self) -> NDArray[np.float64]:
-        return np.concatenate([self.data.qpos[self.observation_start :], self.data.qvel])
-
     def _instability_count(self) -> int:
         return sum(self._instability_counters.tolist())
 

@@ -100,10 +100,10 @@ def table(grid: dict[str, Any], evaluations: dict[str, dict[str, Any]]) -> str:
                 row.append(f"{length:.0f}, {speed:.2f}{' ✓' if ok else ''}")
             lines.append(f"| {label} | " + " | ".join(row) + f" | {met} of {evaluated} |")
             verdicts.append((label, met, evaluated))
-        best = max((v for v in verdicts if v[2]), key=lambda v: v[1] / v[2], default=None)
-        if best is not None:
-            winners = [label for label, met, n in verdicts if n and met / n == best[1] / best[2]]
-            lines += ["", f"**{env}**: the target is met most often ({best[1]} of {best[2]} seeds) at {', '.join(winners)}."]
+        most = max((met for _, met, n in verdicts if n), default=None)
+        if most is not None:
+            winners = [f"{label} ({met} of {n} seeds)" for label, met, n in verdicts if n and met == most]
+            lines += ["", f"**{env}**: the target is met by the most seeds at {', '.join(winners)}."]
     return "\n".join(lines) + "\n"
 
 

@@ -49,7 +49,7 @@ def test_table_marks_the_target_per_seed_and_names_the_best_lambda(tmp_path):
     assert "target ≥ 800 steps at ≥ 0.8 m/s" in text and "2 episodes" in text
     assert "| lambda=0 | 1000, 0.55 | 800, 0.80 ✓ | 1 of 2 |" in text
     assert "| lambda=0.98 | 1000, 1.30 ✓ | — | 1 of 1 |" in text
-    assert "met most often (1 of 1 seeds) at lambda=0.98." in text  # 1/1 beats 1/2
+    assert "met by the most seeds at lambda=0 (1 of 2 seeds), lambda=0.98 (1 of 1 seeds)." in text
 
 
 def test_meets_needs_both_length_and_speed():

@@ -25,8 +25,8 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep_grid import cells, finished, load_grid
-from sweep_report import _label_order
+from sweep_grid import cells, finished, load_grid, stale_results
+from sweep_report import _label_order, load_results
 
 # issue 13: deterministic episodes of ≥ 800 of 1000 steps at a mean forward speed ≥ this (m/s)
 TARGETS: dict[str, tuple[float, float]] = {"GaeHumanoid-v0": (800.0, 1.0), "GaeTARS-v0": (800.0, 0.8)}
@@ -43,6 +43,8 @@ def evaluate_cells(grid: dict[str, Any], out: Path, episodes: int) -> dict[str, 
     from sb3_gae.checkpoints import run_dirs
 
     done = finished(out)
+    for cell_id, keys in stale_results(grid, load_results(out, done)).items():
+        print(f"warning: {cell_id} ran with another zoo entry than today's (changed: {', '.join(keys)})")
     evaluations: dict[str, dict[str, Any]] = {}
     (out / "evals").mkdir(parents=True, exist_ok=True)
     for cell in cells(grid):

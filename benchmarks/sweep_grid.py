@@ -263,11 +263,51 @@ class CellFailed(RuntimeError):
     """A cell's training exited with an error; the message holds the end of its output."""
 
 
+def changed_keys(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """The keys whose values differ between two zoo entries (or that only one of them has)."""
+    return sorted(k for k in old.keys() | new.keys() if old.get(k, _MISSING) != new.get(k, _MISSING))
+
+
+_MISSING = object()
+
+
+def stale_results(grid: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, list[str]]:
+    """
+    The finished cells whose recorded zoo entry is not the one the cell would run with today, each with the keys
+    that changed. A ``zoo:<algo>`` cell's id hashes the grid's definition, not the zoo file it reads, so a changed
+    zoo entry keeps the id: this is how the change is seen. Results recorded without an entry are not judged.
+    """
+    by_id = {c.cell_id: c for c in cells(grid)}
+    stale = {}
+    for result in results:
+        cell = by_id.get(result["cell_id"])
+        if cell is not None and "zoo_entry" in result:
+            keys = changed_keys(result["zoo_entry"], zoo_entry(cell))
+            if keys:
+                stale[cell.cell_id] = keys
+    return stale
+
+
 def train_command(cell: Cell, grid: dict[str, Any], folder: Path) -> list[str]:
+    """
+    The ``sb3-gae train`` command of a cell, after writing its ``conf.yml``.
+
+    :raises CellFailed: when the folder holds a checkpoint made with another zoo entry (the zoo file changed
+        since the cell started): resuming it would mix two configurations in one run
+    """
     algo = cell.algo.removeprefix("zoo:")
     conf = folder / "conf.yml"
     folder.mkdir(parents=True, exist_ok=True)
-    conf.write_text(yaml.safe_dump({cell.env: zoo_entry(cell)}, sort_keys=True))
+    entry = zoo_entry(cell)
+    if conf.exists() and any(folder.glob("*/*/rl_model_*_steps.zip")):
+        before = (yaml.safe_load(conf.read_text()) or {}).get(cell.env, {})
+        keys = changed_keys(before, entry)
+        if keys:
+            raise CellFailed(
+                f"{folder} has a checkpoint made with another zoo entry for {cell.env} (changed: {', '.join(keys)}); "
+                "remove the folder to run the cell again from the start"
+            )
+    conf.write_text(yaml.safe_dump({cell.env: entry}, sort_keys=True))
     command = [
         sys.executable, "-m", "sb3_gae", "train", "--algo", algo, "--env", cell.env, "--seed", str(cell.seed),
         "-f", str(folder), "-conf", str(conf), "--num-threads", str(int(grid.get("torch_threads", 1))),
@@ -409,6 +449,7 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
         "params": cell.params,
         "seed": cell.seed,
         "n_timesteps": cell.n_timesteps,
+        "zoo_entry": zoo_entry(cell),  # what the run was configured with (see stale_results)
         "wall_s": float(curve[-1]["wall_s"]) if curve else time.perf_counter() - start,
         "curve": curve,
         "versions": _versions(),

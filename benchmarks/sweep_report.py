@@ -224,13 +224,15 @@ def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
 
 
 def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration", suffix: str = "") -> int:
-    from sweep_grid import cells
+    from sweep_grid import cells, stale_results
 
     ids = {c.cell_id for c in cells(grid)}
     results = load_results(out, ids)
     if not results:
         print(f"no results in {out / 'runs'}")
         return 1
+    for cell_id, keys in stale_results(grid, results).items():
+        print(f"warning: {cell_id} ran with another zoo entry than today's (changed: {', '.join(keys)})")
     current = sum(r["cell_id"] in ids for r in results)
     if all("definition" in r for r in results) and current < len(ids):
         print(f"{current}/{len(ids)} done: the sweep is incomplete, the table covers the finished cells")

@@ -86,6 +86,53 @@ def test_zoo_variant_starts_from_the_zoo_entry(tmp_path):
     assert zoo_entry(cell) == {**ours, "n_timesteps": 64, "gae_lambda": 0.5}
 
 
+def zoo_grid(tmp_path):
+    path = tmp_path / "g.yml"
+    path.write_text(yaml.safe_dump({"envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
+        {"label": "z", "algo": "zoo:gae_trpo", "params": {"gae_lambda": 0.5}}]}))  # fmt: skip
+    return load_grid(path)
+
+
+def test_a_checkpoint_of_another_zoo_entry_is_not_resumed(tmp_path):
+    """A zoo:<algo> cell's id does not hash the zoo file: when the entry changed after the cell's checkpoint was
+    made, resuming would mix two configurations in one run, so the cell fails and says which keys changed."""
+    from sweep_grid import CellFailed
+
+    grid = zoo_grid(tmp_path)
+    (cell,) = cells(grid)
+    folder = tmp_path / "cell"
+    train_command(cell, grid, folder)
+    entry = yaml.safe_load((folder / "conf.yml").read_text())[cell.env]
+    checkpoint = folder / "gae_trpo" / "CartPole-v1_1" / "rl_model_64_steps.zip"
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(b"")
+    train_command(cell, grid, folder)  # same entry: resumes
+    (folder / "conf.yml").write_text(yaml.safe_dump({cell.env: {**entry, "n_steps": 7, "old_key": 1}}))
+    with pytest.raises(CellFailed, match=r"another zoo entry for CartPole-v1 \(changed: n_steps, old_key\)"):
+        train_command(cell, grid, folder)
+    checkpoint.unlink()  # no checkpoint: nothing to mix, the cell starts with today's entry
+    train_command(cell, grid, folder)
+    assert yaml.safe_load((folder / "conf.yml").read_text())[cell.env] == entry
+
+
+def test_results_of_another_zoo_entry_are_named(tmp_path, capsys):
+    from sweep_grid import stale_results
+    from sweep_report import report
+
+    grid = zoo_grid(tmp_path)
+    (cell,) = cells(grid)
+    curve = [{"iteration": 1, "timesteps": 64, "wall_s": 1.0, "return_mean": 10.0}]
+    record = {"cell_id": cell.cell_id, "definition": cell.definition, "env": cell.env, "label": cell.label,
+              "seed": cell.seed, "wall_s": 1.0, "curve": curve}  # fmt: skip
+    assert stale_results(grid, [record]) == {}  # recorded without an entry (before the key existed): not judged
+    assert stale_results(grid, [{**record, "zoo_entry": zoo_entry(cell)}]) == {}
+    old = {**zoo_entry(cell), "gamma": 0.5}
+    assert stale_results(grid, [{**record, "zoo_entry": old}]) == {cell.cell_id: ["gamma"]}
+    write_result(tmp_path / "out", {**record, "zoo_entry": old})
+    assert report(grid, tmp_path / "out", ["return_mean"]) == 0
+    assert f"warning: {cell.cell_id} ran with another zoo entry than today's (changed: gamma)" in capsys.readouterr().out
+
+
 def test_results_are_written_once(tmp_path):
     assert write_result(tmp_path, {"cell_id": "c", "curve": [1]})
     assert not write_result(tmp_path, {"cell_id": "c", "curve": [2]})  # a duplicate never overwrites
@@ -182,6 +229,7 @@ def test_zoo_variant_with_evaluations(tmp_path):
     assert all(row["eval_return_mean"] > 0 and row["episodes"] > 0 for row in result["curve"])
     conf = yaml.safe_load(next((out / "cells").glob("*/conf.yml")).read_text())["CartPole-v1"]
     assert conf["n_steps"] == 128 and conf["gae_lambda"] == 0.96  # the override on top of the zoo's entry
+    assert result["zoo_entry"] == conf  # the record says what the run was configured with
 
 
 @pytest.mark.slow

@@ -12,7 +12,8 @@ results folder ``benchmarks/results/gait/<env id>/`` (``curve.jsonl``, ``model.z
   episodes per iteration, against steps (top row) and wall time (bottom row), drawn with
   ``sweep_report.curves`` (the sweeps' plotting path);
 - ``eval.json``: ``--episodes`` deterministic episodes (observations normalized with the run's statistics,
-  frozen): length, return, mean forward speed of each, and their means;
+  frozen): length, return, mean forward speed and gait statistics of each, and their means (``--eval-only``:
+  this file alone);
 - ``strip.png``: ``--frames`` frames of the first evaluation episode side by side; ``gait.gif``: the same
   episode, every ``--every``-th step (at most ``--gif-seconds`` of simulated time), through the tracking camera.
 """
@@ -104,7 +105,7 @@ def run_episode(env: gym.Env, policy: Any, seed: int, every: int = 0) -> tuple[d
     robot: Any = env.unwrapped  # a gae_envs robot: its model, data and sensor layout
     frames: list[np.ndarray] = []
     speeds: list[float] = []
-    touching, angles = [], []
+    touching, angles, rolls = [], [], []
     total, steps, done = 0.0, 0, False
     while not done:
         if every and steps % every == 0:
@@ -114,17 +115,20 @@ def run_episode(env: gym.Env, policy: Any, seed: int, every: int = 0) -> tuple[d
         # the feet's (blocks') contact sensors: a net force on a foot means it touches the floor
         touching.append(np.linalg.norm(robot.data.sensordata[robot.layout.impact], axis=1) > 0.0)
         angles.append(robot.data.qpos[7:].copy())
+        rolls.append(robot.data.xmat[1, 7])  # z component of the root body's y axis (TARS's axle, the hips' line)
         total += float(reward)
         steps += 1
         done = terminated or truncated
     result: dict[str, Any] = {"length": steps, "return": total, "forward_speed": float(np.mean(speeds))}
-    result["gait"] = gait_stats(robot.model, np.array(touching), np.array(angles))
+    result["gait"] = gait_stats(robot.model, np.array(touching), np.array(angles), np.array(rolls))
     return result, frames
 
 
-def gait_stats(model: Any, touching: np.ndarray, angles: np.ndarray) -> dict[str, Any]:
+def gait_stats(model: Any, touching: np.ndarray, angles: np.ndarray, rolls: np.ndarray) -> dict[str, Any]:
     """How the robot moves: the fraction of steps each foot (block) touches the floor, the fraction with none on it
-    (flight: hopping or running), and each hinge's swing (standard deviation of its angle, degrees)."""
+    (flight: hopping or running), each hinge's swing (standard deviation of its angle, degrees), and the mean
+    sideways lean (roll) of the root body: the angle of its y axis above the horizontal, in degrees (``rolls``: that
+    axis's z component per step)."""
     sensors = [model.sensor(i).name for i in range(model.nsensor)]
     feet = [name.removeprefix("impact_") for name in sensors if name.startswith("impact_")]  # the layout's order
     hinges = [model.joint(j).name for j in range(1, model.njnt)]
@@ -132,6 +136,7 @@ def gait_stats(model: Any, touching: np.ndarray, angles: np.ndarray) -> dict[str
         "contact_fraction": dict(zip(feet, touching.mean(axis=0).round(3).tolist(), strict=True)),
         "flight_fraction": round(float((~touching.any(axis=1)).mean()), 3),
         "hinge_swing_deg": dict(zip(hinges, np.degrees(angles.std(axis=0)).round(1).tolist(), strict=True)),
+        "roll_deg": round(float(np.degrees(np.abs(np.arcsin(np.clip(rolls, -1.0, 1.0)))).mean()), 2),
     }
 
 
@@ -151,7 +156,8 @@ def evaluate(files: dict[str, Any], episodes: int, every: int, width: int, heigh
         key: {name: round(float(np.mean([r["gait"][key][name] for r in results])), 3) for name in results[0]["gait"][key]}
         for key in ("contact_fraction", "hinge_swing_deg")
     }
-    gait["flight_fraction"] = round(float(np.mean([r["gait"]["flight_fraction"] for r in results])), 3)
+    for key in ("flight_fraction", "roll_deg"):
+        gait[key] = round(float(np.mean([r["gait"][key] for r in results])), 3)
     evaluation = {"episodes": results, "mean": summary, "gait_mean": gait}
     return {**evaluation, "model": str(files["model"]), "vecnormalize": stats}, frames
 
@@ -178,6 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--gif-seconds", type=float, default=5.0, help="simulated seconds in the GIF at most")
     parser.add_argument("--width", type=int, default=240)
     parser.add_argument("--height", type=int, default=180)
+    parser.add_argument("--eval-only", action="store_true", help="write eval.json only (no curves, strip or GIF)")
     args = parser.parse_args(argv)
     if args.episodes < 1 or args.every < 1 or args.frames < 1:
         parser.error("--episodes, --every and --frames must be >= 1")
@@ -185,10 +192,14 @@ def main(argv: list[str] | None = None) -> int:
     files = find_files(args.folder)
     out = args.out or args.folder
     out.mkdir(parents=True, exist_ok=True)
-    plot_curves(files["curve"], files["env"], out / "curves.png")
-    evaluation, frames = evaluate(files, args.episodes, args.every, args.width, args.height)
+    if not args.eval_only:
+        plot_curves(files["curve"], files["env"], out / "curves.png")
+    evaluation, frames = evaluate(files, args.episodes, 0 if args.eval_only else args.every, args.width, args.height)
     evaluation["command"] = files["command"]
     (out / "eval.json").write_text(json.dumps(evaluation, indent=1) + "\n")
+    if args.eval_only:
+        print(json.dumps(evaluation["mean"]))
+        return 0
     dt = float(gym.make(files["env"]).unwrapped.dt)  # type: ignore[attr-defined]
     write_media(frames, args.frames, 1 / (dt * args.every), out, max_frames=round(args.gif_seconds / (dt * args.every)))
     print(json.dumps(evaluation["mean"]))

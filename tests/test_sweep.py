@@ -298,11 +298,13 @@ def test_sigterm_landing_in_a_library_cleanup_still_says_k_of_n(tmp_path, monkey
         sweep.main(["run", str(grid), "--out", str(tmp_path / "out2")])
 
 
-GAIT_GRIDS = [("fig4_humanoid_gait.yml", "GaeHumanoid-v0"), ("fig5_tars_gait.yml", "GaeTARS-v0")]
+# the grids' budgets: the humanoid's is its entry's; TARS's entry has 3.5e7 (for its slowest seed), its λ grid
+# runs 1.5e7, the humanoid's budget, by which the λ's have separated (benchmarks/README.md)
+GAIT_GRIDS = [("fig4_humanoid_gait.yml", "GaeHumanoid-v0", None), ("fig5_tars_gait.yml", "GaeTARS-v0", 15_000_000)]
 
 
-@pytest.mark.parametrize(("grid_file", "env"), GAIT_GRIDS)
-def test_gait_grids_are_the_zoo_entry_plus_lambda(grid_file, env):
+@pytest.mark.parametrize(("grid_file", "env", "budget"), GAIT_GRIDS)
+def test_gait_grids_are_the_zoo_entry_plus_lambda(grid_file, env, budget):
     from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
 
     grid = load_grid(os.path.join(os.path.dirname(SWEEP), "grids", grid_file))
@@ -312,7 +314,7 @@ def test_gait_grids_are_the_zoo_entry_plus_lambda(grid_file, env):
     ]
     zoo = dict(load_hyperparams_file(hyperparams_dir() / "gae_trpo.yml")[env])
     for cell in planned:
-        assert cell.env == env and cell.algo == "zoo:gae_trpo" and cell.n_timesteps == zoo["n_timesteps"]
+        assert cell.env == env and cell.algo == "zoo:gae_trpo" and cell.n_timesteps == (budget or zoo["n_timesteps"])
         assert zoo_entry(cell) == {**zoo, "n_timesteps": cell.n_timesteps, "gae_lambda": cell.params["gae_lambda"]}
     assert len({c.cell_id for c in planned}) == 12
 

@@ -41,11 +41,13 @@ CartPole-v1:
 # bonus sets their scale), initial log-std −0.5 (action std 0.61 instead of 1), δ = 0.01 and ε = 0.05
 # unchanged (not piloted). Against 16 envs × 1024, log-std 0, δ = 0.02 it reached the same episode
 # length per step (≈ 215 steps at 1.8M) sooner in wall time.
-# Budget: 1.5e7 steps for both robots (issue 13's ceiling is 1e7; each robot has one seed short of the target
-# at 1e7). Measured, deterministic, 10 episodes per seed (target: ≥ 800 steps at ≥ 1.0 m/s humanoid, ≥ 0.8 m/s
-# TARS): humanoid (alive bonus 2.0) at 1e7 steps: all 3 seeds 1000 steps, at 0.87 / 1.41 / 1.03 m/s (seed 0
-# short of 1.0); TARS (outer blocks at ±0.25 m) at 1e7: 1000 / 953 / 713 steps at 1.08 / 1.03 / 0.71 m/s
-# (seed 2 short). At 1.5e7 see README "Gaits" and benchmarks/results/gait/README.md.
+# Budget (issue 13's ceiling is 1e7; at 1e7 each robot has one seed of three short of the target). Measured,
+# deterministic, 10 episodes per seed (target: ≥ 800 steps at ≥ 1.0 m/s humanoid, ≥ 0.8 m/s TARS):
+# - humanoid (alive bonus 2.0): 1.5e7 steps. At 1e7 all 3 seeds last 1000 steps, at 0.87 / 1.41 / 1.03 m/s
+#   (seed 0 short of 1.0); at 1.5e7 all 3 meet the target.
+# - TARS (outer blocks at ±0.25 m): 3.5e7 steps. Seed 2 is short at 1e7 (713 steps, 0.71 m/s), at 1.5e7 (690,
+#   0.76) and at 2.5e7 (781, 0.81); at 3.5e7 all 3 seeds meet it. Seeds 0 and 1 meet it from 1e7 on.
+# See README "Gaits" and benchmarks/results/gait/README.md.
 GaeHumanoid-v0: &paper-robot
   <<: *gae-defaults
   n_envs: 32               # sb3-gae: batched on mujoco.rollout (docs/vector_envs.md)
@@ -57,6 +59,7 @@ GaeHumanoid-v0: &paper-robot
 
 GaeTARS-v0:
   <<: *paper-robot
+  n_timesteps: !!float 3.5e7  # sb3-gae: seed 2 of 3 needs it (above)
   gae_lambda: 0.98         # Paper Fig. 5: λ = 0.98 fastest; λ = 1 reached a comparable final policy
 
 # === Gymnasium MuJoCo -v5 tasks (not in the paper; untuned) ===

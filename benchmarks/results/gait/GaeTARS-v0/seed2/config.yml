@@ -1,4 +1,4 @@
-# n_timesteps: started at the entry's 1e7 of the time, continued to 1.5e7 by `--resume -n 15000000` (command.txt)
+# n_timesteps: started at the entry's 1e7 of the time, continued to 1.5e7, 2.5e7 and then 3.5e7 by `--resume -n` (command.txt)
 !!python/object/apply:collections.OrderedDict
 - - - callback
     - sb3_gae.callbacks.DashboardCallback
@@ -11,7 +11,7 @@
   - - n_steps
     - 512
   - - n_timesteps
-    - 15000000.0
+    - 35000000.0
   - - normalize
     - '{''norm_obs'': True, ''norm_reward'': False}'
   - - policy

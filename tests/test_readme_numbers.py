@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import sweep_report  # noqa: E402  (benchmarks/ is not a package)
 
 SWEEPS = ["fig3_cartpole", "fig45_robots", "fig4_humanoid_1m", "fig5_tars_1m", "critic_ablation", "robots_learnable"]
-SWEEPS += ["peers_mujoco"]
+SWEEPS += ["peers_mujoco", "fig5_tars_gait"]
 
 
 def section(heading: str) -> str:
@@ -138,6 +138,36 @@ def test_figures_4_and_5():
     zero_finals = sorted(finals[("GaeTARS-v0", "lambda=0")])
     assert "λ = 0's mean is carried by one seed" in text
     assert np.mean(zero_finals[:-1]) < min(np.mean(f) for key, f in finals.items() if key[1] != "lambda=0")
+
+
+def test_figure_5_at_the_gait_budget():
+    """The bullet's areas, finals and seed counts: the report's summary and gait_grid's committed evaluations."""
+    import gait_grid
+
+    text = bullet("Figure 5 at the gait budget")
+    assert grid("fig5_tars_gait")["n_timesteps"] == 15_000_000 and "3 seeds × 1.5e7 steps per λ" in text
+    rows = {label: row for (_, label), row in summary("fig5_tars_gait").items()}
+    assert {row["seeds"] for row in rows.values()} == {3}
+    best = max(rows, key=lambda label: rows[label]["auc_mean"])
+    assert f"the fastest learning is at {lam(best)}, inside the paper's [0.92, 0.98]" in text
+    assert 0.92 <= float(best.split("=")[1]) <= 0.98
+    others = sorted((label for label in rows if label != best), key=lambda label: -rows[label]["auc_mean"])
+    quoted = ", ".join(f"{rows[label]['auc_mean']:.1f} at {lam(label)}" for label in others[:-1])
+    assert f"{rows[best]['auc_mean']:.1f} ± {rows[best]['auc_se']:.1f}, against {quoted} and " in " ".join(text.split())
+    assert f"{rows[others[-1]]['auc_mean']:.1f} at {lam(others[-1])}" in text
+    for label in ("lambda=1", "lambda=0.98"):
+        assert f"{rows[label]['final_return_mean']:.1f} ± {rows[label]['final_return_se']:.1f}" in text
+    assert rows["lambda=1"]["final_return_mean"] < rows["lambda=0.98"]["final_return_mean"]  # "λ = 1 ends behind"
+    met: dict[str, int] = {}
+    for path in (RESULTS / "fig5_tars_gait" / "evals").glob("*.json"):
+        record = json.loads(path.read_text(encoding="utf-8"))
+        mean = record["mean"]
+        ok = gait_grid.meets(mean["length"], mean["forward_speed"], gait_grid.TARGETS[record["env"]])
+        met[record["label"]] = met.get(record["label"], 0) + ok
+    assert sum(1 for _ in (RESULTS / "fig5_tars_gait" / "evals").glob("*.json")) == 12
+    assert f"{lam('lambda=0.96')} meets the gait target on {met['lambda=0.96']} of 3 seeds" in text
+    assert f"{lam('lambda=0.98')} on {met['lambda=0.98']} of 3" in text
+    assert met["lambda=0"] == met["lambda=1"] == 0 and "λ = 0 and λ = 1 on none" in text
 
 
 def test_peers():

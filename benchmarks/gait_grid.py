@@ -25,8 +25,8 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep_grid import cells, finished, load_grid, stale_results
-from sweep_report import _label_order, load_results
+from sweep_grid import cells, finished, load_grid, warn_stale
+from sweep_report import label_order, load_results
 
 # issue 13: deterministic episodes of ≥ 800 of 1000 steps at a mean forward speed ≥ this (m/s)
 TARGETS: dict[str, tuple[float, float]] = {"GaeHumanoid-v0": (800.0, 1.0), "GaeTARS-v0": (800.0, 0.8)}
@@ -43,8 +43,7 @@ def evaluate_cells(grid: dict[str, Any], out: Path, episodes: int) -> dict[str, 
     from sb3_gae.checkpoints import run_dirs
 
     done = finished(out)
-    for cell_id, keys in stale_results(grid, load_results(out, done)).items():
-        print(f"warning: {cell_id} ran with another zoo entry than today's (changed: {', '.join(keys)})")
+    warn_stale(grid, load_results(out, done))
     evaluations: dict[str, dict[str, Any]] = {}
     (out / "evals").mkdir(parents=True, exist_ok=True)
     for cell in cells(grid):
@@ -88,7 +87,7 @@ def table(grid: dict[str, Any], evaluations: dict[str, dict[str, Any]]) -> str:
             "|---|" + "---|" * len(seeds) + "---|",
         ]
         verdicts = []
-        for label in sorted({c.label for c in all_cells if c.env == env}, key=_label_order):
+        for label in sorted({c.label for c in all_cells if c.env == env}, key=label_order):
             row, met, evaluated = [], 0, 0
             for seed in seeds:
                 cell = next(c for c in all_cells if c.env == env and c.label == label and c.seed == seed)

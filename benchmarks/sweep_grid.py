@@ -263,12 +263,12 @@ class CellFailed(RuntimeError):
     """A cell's training exited with an error; the message holds the end of its output."""
 
 
+_MISSING = object()
+
+
 def changed_keys(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
     """The keys whose values differ between two zoo entries (or that only one of them has)."""
     return sorted(k for k in old.keys() | new.keys() if old.get(k, _MISSING) != new.get(k, _MISSING))
-
-
-_MISSING = object()
 
 
 def stale_results(grid: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, list[str]]:
@@ -288,6 +288,12 @@ def stale_results(grid: dict[str, Any], results: list[dict[str, Any]]) -> dict[s
     return stale
 
 
+def warn_stale(grid: dict[str, Any], results: list[dict[str, Any]]) -> None:
+    """Print one warning per finished cell of :func:`stale_results` (what ``report`` and ``gait_grid`` say)."""
+    for cell_id, keys in stale_results(grid, results).items():
+        print(f"warning: {cell_id} ran with another zoo entry than today's (changed: {', '.join(keys)})")
+
+
 def train_command(cell: Cell, grid: dict[str, Any], folder: Path) -> list[str]:
     """
     The ``sb3-gae train`` command of a cell, after writing its ``conf.yml``.
@@ -299,7 +305,10 @@ def train_command(cell: Cell, grid: dict[str, Any], folder: Path) -> list[str]:
     conf = folder / "conf.yml"
     folder.mkdir(parents=True, exist_ok=True)
     entry = zoo_entry(cell)
-    if conf.exists() and any(folder.glob("*/*/rl_model_*_steps.zip")):
+    from sb3_gae.checkpoints import last_checkpoint, run_dirs
+
+    # a checkpoint that `sb3-gae train --resume` would continue from
+    if conf.exists() and any(last_checkpoint(d) for d in run_dirs(str(folder), algo, cell.env)):
         before = (yaml.safe_load(conf.read_text()) or {}).get(cell.env, {})
         keys = changed_keys(before, entry)
         if keys:

@@ -203,7 +203,7 @@ def _lambda_of(label: str) -> float | None:
     return float(match.group(1)) if match else None
 
 
-def _label_order(label: str) -> tuple[int, float, str]:
+def label_order(label: str) -> tuple[int, float, str]:
     lam = _lambda_of(label)
     return (0, lam, label) if lam is not None else (1, 0.0, label)
 
@@ -224,15 +224,14 @@ def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
 
 
 def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration", suffix: str = "") -> int:
-    from sweep_grid import cells, stale_results
+    from sweep_grid import cells, warn_stale
 
     ids = {c.cell_id for c in cells(grid)}
     results = load_results(out, ids)
     if not results:
         print(f"no results in {out / 'runs'}")
         return 1
-    for cell_id, keys in stale_results(grid, results).items():
-        print(f"warning: {cell_id} ran with another zoo entry than today's (changed: {', '.join(keys)})")
+    warn_stale(grid, results)
     current = sum(r["cell_id"] in ids for r in results)
     if all("definition" in r for r in results) and current < len(ids):
         print(f"{current}/{len(ids)} done: the sweep is incomplete, the table covers the finished cells")
@@ -265,7 +264,7 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
         for ax, metric in zip(axes[0], metrics, strict=True):
             series = curves(results, env, metric, x)
             styles = _styles(sorted(series))
-            for label, (xs, mean, se) in sorted(series.items(), key=lambda item: _label_order(item[0])):
+            for label, (xs, mean, se) in sorted(series.items(), key=lambda item: label_order(item[0])):
                 if np.all(np.isnan(mean)):
                     continue
                 color, linestyle = styles[label]

@@ -106,6 +106,7 @@ def test_a_checkpoint_of_another_zoo_entry_is_not_resumed(tmp_path):
     checkpoint = folder / "gae_trpo" / "CartPole-v1_1" / "rl_model_64_steps.zip"
     checkpoint.parent.mkdir(parents=True)
     checkpoint.write_bytes(b"")
+    checkpoint.with_suffix(".json").write_text("{}")  # a complete checkpoint: the model and its record
     train_command(cell, grid, folder)  # same entry: resumes
     (folder / "conf.yml").write_text(yaml.safe_dump({cell.env: {**entry, "n_steps": 7, "old_key": 1}}))
     with pytest.raises(CellFailed, match=r"another zoo entry for CartPole-v1 \(changed: n_steps, old_key\)"):

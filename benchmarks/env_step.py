@@ -83,6 +83,13 @@ def replay_physics(model: mujoco.MjModel, states: np.ndarray, actions: np.ndarra
     return elapsed
 
 
+def warm_up(*envs: Any) -> None:
+    """One step of each env before any timing: the reward kernel's first call loads (or compiles) it."""
+    for env in envs:
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape, dtype=np.float32))
+
+
 def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict[str, Any]:
     """Interleaved in chunks of ``chunk`` steps (raw env, its physics, the wrapped env, physics with warm start
     on and off), so that a change of the machine's load hits every column alike."""
@@ -96,6 +103,7 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
         actions = rng.uniform(-1.0, 1.0, size=(steps, nu)).astype(np.float32)
     frame_skip = raw_env.frame_skip
     warm_in_model = not (raw_env.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_WARMSTART))
+    warm_up(raw_env, wrapped)
     raw_env.reset(seed=seed)
     wrapped.reset(seed=seed)  # the same seed and actions: the same trajectory as the raw env
     totals = dict.fromkeys(("raw", "wrapped", "physics", "ws_on", "ws_off"), 0.0)
@@ -167,6 +175,7 @@ def breakdown(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> di
     else:
         actions = rng.uniform(-1.0, 1.0, size=(steps, nu)).astype(np.float32)
     warm_in_model = not (plain.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_WARMSTART))
+    warm_up(plain, wrapped)
     plain.reset(seed=seed)
     wrapped.reset(seed=seed)
     patches = {"compute_step": base, "mj_step": base.mujoco, "mj_getState": base.mujoco}

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import mujoco
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -185,19 +186,9 @@ class StepTerms:
     ``reward_impact``, ``reward_alive``, ``x_velocity`` (views of one (B, 1, 5) array, ``outputs``),
     ``reward`` (the exact float sum of the four terms, left to right), ``terminated`` and ``unstable``.
 
-    The step is three small matrix products over the record (the matrices are built here from the layout and
-    :meth:`set_coefficients`), so that its cost is a few numpy calls whatever the batch size:
-
-    1. ``sensors @ pick`` → per world ``(Σ_k v_x, F_k (3 per substep), τ_k (nu per substep))``, F_k the sum
-       over the feet/blocks of their net contact forces;
-    2. the F and τ columns squared, ``@ fold`` → ``(Σ_k v_x, Σ_k ‖τ_k‖², ‖F_1‖² … ‖F_K‖², ·)``;
-       then ``e_k² = max(0, ‖F_k‖ − m g)²`` in place, and the last column set to ``[not terminal]``;
-    3. ``@ weigh`` → ``(reward_forward, reward_ctrl, reward_impact, reward_alive, x_velocity)``.
-
-    A world's inputs (action, qpos, qvel) are finite iff their sum is (one reduction).
-
-    Every product is stacked over the worlds (shape (B, 1, ·)), so that each world's sums are computed by the
-    same kernel in the same order whatever B: one world alone and the same world in a batch give the same bits.
+    The step is one compiled loop over the worlds (``_step_kernel``, compiled by Numba), which reads each
+    world's record in the same order whatever B: one world alone and the same world in a batch give the same
+    bits.
 
     :param batch_size: B
     :param substeps: K, the ``frame_skip``
@@ -215,35 +206,17 @@ class StepTerms:
         self.qpos = self.state[:, : layout.nq]
         self.qvel = self.state[:, layout.nq :]
         self.caller_unstable = np.zeros(b, dtype=bool)
-        self._sensors = self.record[:, :, : k * s]
         self._inputs = row[:, k * s :]  # action, qpos, qvel
-
-        # 1. sensors -> (Σ_k v_x, F_k, τ_k)
-        n_force, n_torque = 3 * k, nu * k
-        self._pick = np.zeros((k * s, 1 + n_force + n_torque))
-        for sub in range(k):
-            base = sub * s
-            self._pick[base + layout.com_vel_x, 0] = 1.0
-            for group in layout.impact:
-                self._pick[base + group, 1 + 3 * sub + np.arange(3)] = 1.0
-            self._pick[base + layout.torque, 1 + n_force + sub * nu + np.arange(nu)] = 1.0
-        self._picked = np.zeros((b, 1, self._pick.shape[1]))
-        self._squared = self._picked[:, :, 1:]
-        # 2. -> (Σ_k v_x, Σ_k ‖τ_k‖², ‖F_k‖² per substep, [not terminal])
-        self._fold = np.zeros((self._pick.shape[1], 3 + k))
-        self._fold[0, 0] = 1.0
-        self._fold[1 + n_force :, 1] = 1.0
-        for sub in range(k):
-            self._fold[1 + 3 * sub : 4 + 3 * sub, 2 + sub] = 1.0
-        self._folded = np.zeros((b, 1, 3 + k))
-        self._finite_sum = np.zeros(b)
-        self._force = self._folded[:, :, 2 : 2 + k]
-        self._alive = self._folded[:, 0, 2 + k]
-        self._weight = np.array(layout.weight)  # 0-d arrays: a Python float costs a conversion per ufunc call
+        # the model constants the kernel reads: [com_vel_x address, column of qpos[2] in the inputs, fall switch]
+        self._indices = np.array([layout.com_vel_x, nu + 2, 0], dtype=np.intp)
+        self._impact = np.ascontiguousarray(layout.impact, dtype=np.intp)
+        self._torque = np.ascontiguousarray(layout.torque, dtype=np.intp)
+        self._weight = layout.weight
         self._max_torque_sq = layout.max_torque_sq
-        # 3. -> the outputs
+        # [forward, ctrl, impact, alive weights, fall threshold, m g, Σ gear²], set by set_coefficients
+        self._constants = np.zeros(7)
         self.outputs = np.zeros((b, 1, 5))
-        self._summed = self.outputs[:, 0, :4]  # forward, ctrl, impact, alive: summed in this order
+        self._outputs = self.outputs[:, 0]  # (B, 5): forward, ctrl, impact, alive, x_velocity
         self.reward_forward = self.outputs[:, 0, 0]
         self.reward_ctrl = self.outputs[:, 0, 1]
         self.reward_impact = self.outputs[:, 0, 2]
@@ -252,26 +225,84 @@ class StepTerms:
         self.reward = np.zeros(b)
         self.terminated = np.zeros(b, dtype=bool)
         self.unstable = np.zeros(b, dtype=bool)
-        self._finite = np.zeros(b, dtype=bool)
-        self._not_terminal = np.zeros(b, dtype=bool)
-        self._standing = np.zeros(b, dtype=bool)
-        self._height = self.qpos[:, 2]
-        self._weigh = np.zeros((3 + k, 5))
         self._coefs: Coefficients | None = None
 
     def set_coefficients(self, coefs: Coefficients) -> None:
-        """The weights of the last product: means over the K substeps, times the reward coefficients."""
-        k = self.substeps
-        self._weigh[:] = 0.0
-        self._weigh[0, 0] = coefs.forward_reward_weight / k
-        self._weigh[1, 1] = -coefs.ctrl_cost_weight / k
-        self._weigh[2 : 2 + k, 2] = -coefs.impact_cost_weight / k
-        self._weigh[2 + k, 3] = coefs.alive_reward
-        self._weigh[0, 4] = 1.0 / k
-        self._fall_threshold = np.array(coefs.fall_threshold)
-        # an unstable world's outputs
-        self._unstable_outputs = (0.0, -coefs.ctrl_cost_weight * self._max_torque_sq, 0.0, 0.0, 0.0)
+        """The reward coefficients and the fall criterion the kernel reads."""
+        self._constants[:] = (
+            coefs.forward_reward_weight,
+            coefs.ctrl_cost_weight,
+            coefs.impact_cost_weight,
+            coefs.alive_reward,
+            coefs.fall_threshold,
+            self._weight,
+            self._max_torque_sq,
+        )
+        self._indices[2] = int(coefs.terminate_when_fallen)
         self._coefs = coefs
+
+
+@numba.njit(cache=True, nogil=True)
+def _step_kernel(
+    sensordata: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    caller_unstable: NDArray[np.bool_],
+    indices: NDArray[np.intp],
+    impact: NDArray[np.intp],
+    torque: NDArray[np.intp],
+    constants: NDArray[np.float64],
+    outputs: NDArray[np.float64],
+    reward: NDArray[np.float64],
+    terminated: NDArray[np.bool_],
+    unstable: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled; its results are tested through compute_step
+    """:func:`compute_step` for every world: one pass over its record, in plain float arithmetic (IEEE, no fastmath)."""
+    n_worlds, n_sub = sensordata.shape[0], sensordata.shape[1]
+    com_vel_x, height_column, fall_terminates = indices[0], indices[1], indices[2] != 0
+    w_forward, w_ctrl, w_impact, alive_reward = constants[0], constants[1], constants[2], constants[3]
+    fall_threshold, weight, max_torque_sq = constants[4], constants[5], constants[6]
+    for b in range(n_worlds):
+        velocity = 0.0
+        torque_sq = 0.0
+        excess_sq = 0.0
+        for k in range(n_sub):
+            row = sensordata[b, k]
+            velocity += row[com_vel_x]
+            fx = 0.0
+            fy = 0.0
+            fz = 0.0
+            for g in range(impact.shape[0]):  # the net force on all the feet (blocks)
+                fx += row[impact[g, 0]]
+                fy += row[impact[g, 1]]
+                fz += row[impact[g, 2]]
+            excess = math.sqrt(fx * fx + fy * fy + fz * fz) - weight
+            if excess > 0.0:
+                excess_sq += excess * excess
+            for j in range(torque.shape[0]):
+                tau = row[torque[j]]
+                torque_sq += tau * tau
+        total = 0.0  # a NaN or inf in the action or the final state makes the sum non-finite
+        for j in range(inputs.shape[1]):
+            total += inputs[b, j]
+        bad = caller_unstable[b] or not math.isfinite(total)
+        done = bad or (fall_terminates and inputs[b, height_column] < fall_threshold)
+        unstable[b] = bad
+        terminated[b] = done
+        out = outputs[b]
+        if bad:
+            out[0] = 0.0
+            out[1] = -w_ctrl * max_torque_sq
+            out[2] = 0.0
+            out[3] = 0.0
+            out[4] = 0.0
+        else:
+            x_velocity = velocity / n_sub
+            out[0] = w_forward * x_velocity
+            out[1] = -w_ctrl * (torque_sq / n_sub)
+            out[2] = -w_impact * (excess_sq / n_sub)
+            out[3] = 0.0 if done else alive_reward
+            out[4] = x_velocity
+        reward[b] = out[0] + out[1] + out[2] + out[3]  # the exact float sum, left to right (tests check it with ==)
 
 
 def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
@@ -294,38 +325,28 @@ def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
     step has zero forward, impact and alive terms, and the largest control cost an action in [-1, 1] can
     have (a NaN action is zeroed by MuJoCo; it must not earn the best control cost), and it is terminal.
 
+    The arithmetic is one compiled loop (``_step_kernel``): a single call whatever B, about 1 µs for one
+    world, where the same terms as numpy calls cost 10–13 µs (``docs/envs.md``, "Step cost").
+
     :param coefs: the reward coefficients
     :param step: the inputs, written by the caller; the outputs are filled in place
     :return: ``step``
     """
     if step._coefs is not coefs:
         step.set_coefficients(coefs)
-    np.matmul(step._sensors, step._pick, out=step._picked)
-    np.square(step._squared, out=step._squared)
-    np.matmul(step._picked, step._fold, out=step._folded)
-    force = step._force  # ‖F_k‖² -> e_k² = max(0, ‖F_k‖ − m g)², as max(‖F_k‖, m g) − m g
-    np.sqrt(force, out=force)
-    np.maximum(force, step._weight, out=force)
-    np.subtract(force, step._weight, out=force)
-    np.square(force, out=force)
-
-    # unstable: flagged by the caller, or a non-finite input (a NaN or inf anywhere makes the sum non-finite)
-    np.add.reduce(step._inputs, axis=1, out=step._finite_sum)
-    np.isfinite(step._finite_sum, out=step._finite)
-    np.less_equal(step._finite, step.caller_unstable, out=step.unstable)  # (not finite) or caller_unstable
-    if coefs.terminate_when_fallen:  # not terminal: standing (qpos[2] >= fall_threshold) and not unstable
-        np.greater_equal(step._height, step._fall_threshold, out=step._standing)
-        np.greater(step._standing, step.unstable, out=step._not_terminal)
-    else:
-        np.logical_not(step.unstable, out=step._not_terminal)
-    np.logical_not(step._not_terminal, out=step.terminated)
-    np.copyto(step._alive, step._not_terminal)
-
-    np.matmul(step._folded, step._weigh, out=step.outputs)
-    if np.count_nonzero(step.unstable):
-        step.outputs[step.unstable, 0] = step._unstable_outputs
-    # the exact float sum of the four terms, left to right (tests check it with ==)
-    np.add.reduce(step._summed, axis=1, out=step.reward)
+    _step_kernel(
+        step.sensordata,
+        step._inputs,
+        step.caller_unstable,
+        step._indices,
+        step._impact,
+        step._torque,
+        step._constants,
+        step._outputs,
+        step.reward,
+        step.terminated,
+        step.unstable,
+    )
     return step
 
 

@@ -253,7 +253,7 @@ def test_compute_step_on_a_batch_equals_each_world_alone(env_id):
 
     Random records (sensors, actions, states), some fallen, one NaN action, one infinite state entry and one
     world the caller flags; the terms of the stable worlds are recomputed from the sensor addresses in plain
-    numpy, independently of the three matrix products.
+    numpy, independently of the compiled kernel.
     """
     env = make_unwrapped(env_id)
     layout, coefs, k = env.layout, env.coefs, env.frame_skip

@@ -188,7 +188,7 @@ class GaeLocomotionEnv(MujocoEnv):
             abs(data.time - time_before - self._control_dt) > self._half_timestep
         )
         terms = compute_step(self.coefs, self._terms)
-        forward, ctrl, impact, alive, x_velocity = self._outputs.tolist()
+        forward, ctrl, impact, alive, x_velocity, _ = self._outputs.tolist()
         reward = terms.reward[0]
         unstable = bool(terms.unstable[0])
         state = self._last_finite_state

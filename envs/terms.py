@@ -183,8 +183,8 @@ class StepTerms:
     - ``caller_unstable`` (B,): what only the caller can know (MuJoCo reset the world during the step).
 
     :func:`compute_step` fills the outputs, arrays of shape (B,): ``reward_forward``, ``reward_ctrl``,
-    ``reward_impact``, ``reward_alive``, ``x_velocity`` (views of one (B, 1, 5) array, ``outputs``),
-    ``reward`` (the exact float sum of the four terms, left to right), ``terminated`` and ``unstable``.
+    ``reward_impact``, ``reward_alive``, ``x_velocity`` and ``reward`` (the exact float sum of the four terms, left
+    to right): views of one (B, 1, 6) array, ``outputs``; and ``terminated`` and ``unstable``.
 
     The step is one compiled loop over the worlds (``_step_kernel``, compiled by Numba), which reads each
     world's record in the same order whatever B: one world alone and the same world in a batch give the same
@@ -205,26 +205,29 @@ class StepTerms:
         self.state = row[:, k * s + nu :]
         self.qpos = self.state[:, : layout.nq]
         self.qvel = self.state[:, layout.nq :]
-        self.caller_unstable = np.zeros(b, dtype=bool)
         self._inputs = row[:, k * s :]  # action, qpos, qvel
-        # the model constants the kernel reads: [com_vel_x address, column of qpos[2] in the inputs, fall switch]
-        self._indices = np.array([layout.com_vel_x, nu + 2, 0], dtype=np.intp)
-        self._impact = np.ascontiguousarray(layout.impact, dtype=np.intp)
-        self._torque = np.ascontiguousarray(layout.torque, dtype=np.intp)
+        # the flags, one (B, 3) array: what the caller says, and the kernel's verdicts
+        self._flags = np.zeros((b, 3), dtype=bool)
+        self.caller_unstable = self._flags[:, 0]
+        self.unstable = self._flags[:, 1]
+        self.terminated = self._flags[:, 2]
+        # the model's integers the kernel reads, one array: [com_vel_x address, column of qpos[2] in the inputs,
+        # fall switch, number of feet/blocks G, their 3 G force addresses, the nu torque addresses]
+        self._integers = np.concatenate(
+            [[layout.com_vel_x, nu + 2, 0, len(layout.impact)], np.ravel(layout.impact), layout.torque]
+        ).astype(np.intp)
         self._weight = layout.weight
         self._max_torque_sq = layout.max_torque_sq
         # [forward, ctrl, impact, alive weights, fall threshold, m g, Σ gear²], set by set_coefficients
         self._constants = np.zeros(7)
-        self.outputs = np.zeros((b, 1, 5))
-        self._outputs = self.outputs[:, 0]  # (B, 5): forward, ctrl, impact, alive, x_velocity
+        self.outputs = np.zeros((b, 1, 6))
+        self._outputs = self.outputs[:, 0]  # (B, 6): forward, ctrl, impact, alive, x_velocity, reward
         self.reward_forward = self.outputs[:, 0, 0]
         self.reward_ctrl = self.outputs[:, 0, 1]
         self.reward_impact = self.outputs[:, 0, 2]
         self.reward_alive = self.outputs[:, 0, 3]
         self.x_velocity = self.outputs[:, 0, 4]
-        self.reward = np.zeros(b)
-        self.terminated = np.zeros(b, dtype=bool)
-        self.unstable = np.zeros(b, dtype=bool)
+        self.reward = self.outputs[:, 0, 5]
         self._coefs: Coefficients | None = None
 
     def set_coefficients(self, coefs: Coefficients) -> None:
@@ -238,7 +241,7 @@ class StepTerms:
             self._weight,
             self._max_torque_sq,
         )
-        self._indices[2] = int(coefs.terminate_when_fallen)
+        self._integers[2] = int(coefs.terminate_when_fallen)
         self._coefs = coefs
 
 
@@ -246,19 +249,18 @@ class StepTerms:
 def _step_kernel(
     sensordata: NDArray[np.float64],
     inputs: NDArray[np.float64],
-    caller_unstable: NDArray[np.bool_],
-    indices: NDArray[np.intp],
-    impact: NDArray[np.intp],
-    torque: NDArray[np.intp],
+    flags: NDArray[np.bool_],
+    integers: NDArray[np.intp],
     constants: NDArray[np.float64],
     outputs: NDArray[np.float64],
-    reward: NDArray[np.float64],
-    terminated: NDArray[np.bool_],
-    unstable: NDArray[np.bool_],
 ) -> None:  # pragma: no cover - compiled; its results are tested through compute_step
-    """:func:`compute_step` for every world: one pass over its record, in plain float arithmetic (IEEE, no fastmath)."""
+    """:func:`compute_step` for every world: one pass over its record, in plain float arithmetic (IEEE, no fastmath).
+
+    Six arguments (a call's cost grows with their number): the layout of :class:`StepTerms`.
+    """
     n_worlds, n_sub = sensordata.shape[0], sensordata.shape[1]
-    com_vel_x, height_column, fall_terminates = indices[0], indices[1], indices[2] != 0
+    com_vel_x, height_column, fall_terminates, n_groups = integers[0], integers[1], integers[2] != 0, integers[3]
+    first_torque = 4 + 3 * n_groups
     w_forward, w_ctrl, w_impact, alive_reward = constants[0], constants[1], constants[2], constants[3]
     fall_threshold, weight, max_torque_sq = constants[4], constants[5], constants[6]
     for b in range(n_worlds):
@@ -271,23 +273,23 @@ def _step_kernel(
             fx = 0.0
             fy = 0.0
             fz = 0.0
-            for g in range(impact.shape[0]):  # the net force on all the feet (blocks)
-                fx += row[impact[g, 0]]
-                fy += row[impact[g, 1]]
-                fz += row[impact[g, 2]]
+            for g in range(4, first_torque, 3):  # the net force on all the feet (blocks)
+                fx += row[integers[g]]
+                fy += row[integers[g + 1]]
+                fz += row[integers[g + 2]]
             excess = math.sqrt(fx * fx + fy * fy + fz * fz) - weight
             if excess > 0.0:
                 excess_sq += excess * excess
-            for j in range(torque.shape[0]):
-                tau = row[torque[j]]
+            for j in range(first_torque, integers.shape[0]):
+                tau = row[integers[j]]
                 torque_sq += tau * tau
         total = 0.0  # a NaN or inf in the action or the final state makes the sum non-finite
         for j in range(inputs.shape[1]):
             total += inputs[b, j]
-        bad = caller_unstable[b] or not math.isfinite(total)
+        bad = flags[b, 0] or not math.isfinite(total)
         done = bad or (fall_terminates and inputs[b, height_column] < fall_threshold)
-        unstable[b] = bad
-        terminated[b] = done
+        flags[b, 1] = bad
+        flags[b, 2] = done
         out = outputs[b]
         if bad:
             out[0] = 0.0
@@ -302,7 +304,7 @@ def _step_kernel(
             out[2] = -w_impact * (excess_sq / n_sub)
             out[3] = 0.0 if done else alive_reward
             out[4] = x_velocity
-        reward[b] = out[0] + out[1] + out[2] + out[3]  # the exact float sum, left to right (tests check it with ==)
+        out[5] = out[0] + out[1] + out[2] + out[3]  # the exact float sum, left to right (tests check it with ==)
 
 
 def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
@@ -334,19 +336,7 @@ def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
     """
     if step._coefs is not coefs:
         step.set_coefficients(coefs)
-    _step_kernel(
-        step.sensordata,
-        step._inputs,
-        step.caller_unstable,
-        step._indices,
-        step._impact,
-        step._torque,
-        step._constants,
-        step._outputs,
-        step.reward,
-        step.terminated,
-        step.unstable,
-    )
+    _step_kernel(step.sensordata, step._inputs, step._flags, step._integers, step._constants, step._outputs)
     return step
 
 

@@ -472,16 +472,16 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
 
 
 def _versions() -> dict[str, str]:
-    import sb3_contrib
-    import stable_baselines3
-    import torch as th
+    """The packages a cell's numbers depend on (the physics and the numerics included), and Python."""
+    from importlib.metadata import PackageNotFoundError, version
 
     import sb3_gae
 
-    return {
-        "sb3_gae": sb3_gae.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "sb3_contrib": sb3_contrib.__version__,
-        "torch": th.__version__,
-        "python": platform.python_version(),
-    }
+    found = {"sb3_gae": sb3_gae.__version__}
+    for name in ("stable_baselines3", "sb3_contrib", "torch", "gymnasium", "mujoco", "numpy", "numba"):
+        try:
+            found[name] = version(name.replace("_", "-"))
+        except PackageNotFoundError:
+            found[name] = "not installed"
+    found["python"] = platform.python_version()
+    return found

@@ -9,6 +9,8 @@ import sys
 import time
 from dataclasses import replace
 
+import mujoco
+import numpy
 import pytest
 import yaml
 
@@ -191,6 +193,8 @@ def test_results_per_run_and_report(tmp_path):
     for r in found:
         assert r["curve"] and r["curve"][-1]["timesteps"] == 256
         assert {"versions", "hardware", "command", "wall_s", "definition"} <= set(r)
+        # the physics and numerics a cell ran on are part of its record
+        assert r["versions"]["mujoco"] == mujoco.__version__ and r["versions"]["numpy"] == numpy.__version__
     assert {(r["label"], r["seed"]) for r in found} == {(f"lambda={lam}", s) for lam in (0, 1) for s in (0, 1)}
     rep = run([sys.executable, SWEEP, "report", str(grid), "--out", str(out)])
     assert rep.returncode == 0, rep.stderr

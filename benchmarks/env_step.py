@@ -222,6 +222,7 @@ def profile(env_id: str, steps: int, out_dir: str) -> None:
     from pyinstrument import Profiler
 
     env: Any = gym.make(env_id).unwrapped
+    warm_up(env)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1.0, 1.0, size=(steps, env.action_space.shape[0])).astype(np.float32)
     profiler = Profiler(interval=0.0001)

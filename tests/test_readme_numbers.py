@@ -230,12 +230,24 @@ def test_throughput():
     gain64 = batched[(humanoid, 64, "GAETRPO")]["steps_per_s"] / batched[(humanoid, 64, "GAETRPO-autograd")]["steps_per_s"] - 1
     assert f"they paid +{100 * gain:.1f} % end to end on this benchmark and +{100 * gain64:.1f} % on the batched" in text
     assert max(gain, gain64) < 0.15 and "under the 15 %" in text
-    # the batched robots
-    report = json.loads((RESULTS / "throughput_batched.json").read_text(encoding="utf-8"))["batched_report"][humanoid]
-    best = next(r for r in report["training"] if (r["algo"], r["vec_env"], r["n_envs"]) == ("GAETRPO", "batched", 64))
-    physics = report["physics"]["mj_step loop, 1 core"]
-    rate = f"{best['steps_per_s']:,.0f}".replace(",", " ")
-    assert f"reaches {rate} steps/s at 64 envs, {best['steps_per_s'] / physics:.2f} of the one-core physics rate" in text
+
+    # the batched robots at the zoo recipe, two torch threads, with and without the curvature sub-sample
+    def zoo_recipe(name: str) -> tuple[dict, dict, float]:
+        report = json.loads((RESULTS / name).read_text(encoding="utf-8"))["batched_report"][humanoid]
+        rows = {r["algo"]: r for r in report["zoo_recipe"]}
+        assert rows["GAETRPO"]["n_envs"] == 32 and rows["GAETRPO"]["batch"] == 16384
+        return rows["GAETRPO"], rows["TRPO"], report["physics"]["mj_step loop, 1 core"]
+
+    def spaced(rate: float) -> str:
+        return f"{rate:,.0f}".replace(",", " ")
+
+    full, trpo, physics = zoo_recipe("throughput_batched_2threads.json")
+    k5, _, physics_k5 = zoo_recipe("throughput_batched_2threads_k5.json")
+    assert (
+        f"trains at {spaced(full['steps_per_s'])} steps/s, {full['steps_per_s'] / physics:.2f} of the one-core physics "
+        f"rate and {full['steps_per_s'] / trpo['steps_per_s']:.2f}× sb3-contrib TRPO on the same path" in text
+    )
+    assert f"{spaced(k5['steps_per_s'])} steps/s, {k5['steps_per_s'] / physics_k5:.2f}" in text
 
 
 def test_critic_ablation():

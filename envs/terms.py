@@ -1,4 +1,4 @@
-"""Everything above the physics of one step of the GAE robots, batch-first and in plain numpy (paper §6.2).
+"""Everything above the physics of one step of the GAE robots, batch-first: numpy buffers, one compiled loop (§6.2).
 
 One path for the single environment (``B = 1``) and the batched one (``B`` worlds stepped by
 :func:`mujoco.rollout`): a step is a function of exactly

@@ -445,3 +445,23 @@ def test_environment_table_is_the_envs():
         assert f"the control step is {unwrapped.dt:g} s" in README
         assert f"episodes are capped at\n{env.spec.max_episode_steps} steps" in README
         env.close()
+
+
+def test_env_step_cost_table_in_the_env_docs():
+    """docs/envs.md's step-cost table: both idle runs of one window, to the printed rounding, and the verdict."""
+    docs = (ROOT / "docs" / "envs.md").read_text(encoding="utf-8")
+    before, after = (
+        {(r["env"], r["policy"]): r for r in json.loads((RESULTS / "env_step" / name).read_text(encoding="utf-8"))["rows"]}
+        for name in ("before_kernel_idle.json", "after_kernel_idle.json")
+    )
+    assert before.keys() == after.keys() and len(after) == 4
+    for key, now in after.items():
+        old = before[key]
+        row = (
+            f"| {key[0]} | {key[1]} | {old['physics_us']:.1f} / {now['physics_us']:.1f} "
+            f"| {old['raw_env_us']:.1f} ({old['raw_ratio']:.2f}×) | {now['raw_env_us']:.1f} ({now['raw_ratio']:.2f}×) "
+            f"| {now['gym_make_env_us']:.1f} ({now['gym_make_ratio']:.2f}×) |"
+        )
+        assert row in docs, row
+    ratios = [r[k] for r in after.values() for k in ("raw_ratio", "gym_make_ratio")]
+    assert min(ratios) > 1.5 and f"{min(ratios):.2f}–{max(ratios):.2f}×" in " ".join(docs.split())  # "not reached"

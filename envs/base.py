@@ -140,7 +140,7 @@ class GaeLocomotionEnv(MujocoEnv):
         self._substep_sensors = list(self._terms.sensordata[0])
         self._action = self._terms.action[0]
         self._state = self._terms.state[0]
-        self._outputs = self._terms.outputs[0, 0]
+        self._outputs = self._terms.outputs[0]
         self._caller_unstable = self._terms.caller_unstable
         self._sensor_view = self.data.sensordata  # views of MjData's own arrays
         self._ctrl = self.data.ctrl

@@ -184,7 +184,7 @@ class StepTerms:
 
     :func:`compute_step` fills the outputs, arrays of shape (B,): ``reward_forward``, ``reward_ctrl``,
     ``reward_impact``, ``reward_alive``, ``x_velocity`` and ``reward`` (the exact float sum of the four terms, left
-    to right): views of one (B, 1, 6) array, ``outputs``; and ``terminated`` and ``unstable``.
+    to right): the columns of one (B, 6) array, ``outputs``; and ``terminated`` and ``unstable``.
 
     The step is one compiled loop over the worlds (``_step_kernel``, compiled by Numba), which reads each
     world's record in the same order whatever B: one world alone and the same world in a batch give the same
@@ -198,14 +198,13 @@ class StepTerms:
     def __init__(self, batch_size: int, substeps: int, layout: SensorLayout) -> None:
         b, k, s, nu = batch_size, substeps, layout.nsensordata, layout.nu
         self.substeps = k
-        self.record = np.zeros((b, 1, k * s + nu + layout.nq + layout.nv))
-        row = self.record[:, 0]
-        self.sensordata = row[:, : k * s].reshape(b, k, s)
-        self.action = row[:, k * s : k * s + nu]
-        self.state = row[:, k * s + nu :]
+        self.record = np.zeros((b, k * s + nu + layout.nq + layout.nv))
+        self.sensordata = self.record[:, : k * s].reshape(b, k, s)
+        self.action = self.record[:, k * s : k * s + nu]
+        self.state = self.record[:, k * s + nu :]
         self.qpos = self.state[:, : layout.nq]
         self.qvel = self.state[:, layout.nq :]
-        self._inputs = row[:, k * s :]  # action, qpos, qvel
+        self._inputs = self.record[:, k * s :]  # action, qpos, qvel
         # the flags, one (B, 3) array: what the caller says, and the kernel's verdicts
         self._flags = np.zeros((b, 3), dtype=bool)
         self.caller_unstable = self._flags[:, 0]
@@ -216,30 +215,26 @@ class StepTerms:
         self._integers = np.concatenate(
             [[layout.com_vel_x, nu + 2, 0, len(layout.impact)], np.ravel(layout.impact), layout.torque]
         ).astype(np.intp)
-        self._weight = layout.weight
-        self._max_torque_sq = layout.max_torque_sq
-        # [forward, ctrl, impact, alive weights, fall threshold, m g, Σ gear²], set by set_coefficients
+        # [forward, ctrl, impact, alive weights, fall threshold (set by set_coefficients), m g, Σ gear²]
         self._constants = np.zeros(7)
-        self.outputs = np.zeros((b, 1, 6))
-        self._outputs = self.outputs[:, 0]  # (B, 6): forward, ctrl, impact, alive, x_velocity, reward
-        self.reward_forward = self.outputs[:, 0, 0]
-        self.reward_ctrl = self.outputs[:, 0, 1]
-        self.reward_impact = self.outputs[:, 0, 2]
-        self.reward_alive = self.outputs[:, 0, 3]
-        self.x_velocity = self.outputs[:, 0, 4]
-        self.reward = self.outputs[:, 0, 5]
+        self._constants[5:] = layout.weight, layout.max_torque_sq
+        self.outputs = np.zeros((b, 6))  # forward, ctrl, impact, alive, x_velocity, reward
+        self.reward_forward = self.outputs[:, 0]
+        self.reward_ctrl = self.outputs[:, 1]
+        self.reward_impact = self.outputs[:, 2]
+        self.reward_alive = self.outputs[:, 3]
+        self.x_velocity = self.outputs[:, 4]
+        self.reward = self.outputs[:, 5]
         self._coefs: Coefficients | None = None
 
     def set_coefficients(self, coefs: Coefficients) -> None:
         """The reward coefficients and the fall criterion the kernel reads."""
-        self._constants[:] = (
+        self._constants[:5] = (
             coefs.forward_reward_weight,
             coefs.ctrl_cost_weight,
             coefs.impact_cost_weight,
             coefs.alive_reward,
             coefs.fall_threshold,
-            self._weight,
-            self._max_torque_sq,
         )
         self._integers[2] = int(coefs.terminate_when_fallen)
         self._coefs = coefs
@@ -336,7 +331,7 @@ def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
     """
     if step._coefs is not coefs:
         step.set_coefficients(coefs)
-    _step_kernel(step.sensordata, step._inputs, step._flags, step._integers, step._constants, step._outputs)
+    _step_kernel(step.sensordata, step._inputs, step._flags, step._integers, step._constants, step.outputs)
     return step
 
 

@@ -13,7 +13,9 @@ of the concrete environments, and each is returned in ``info``. The terms are co
 
 from __future__ import annotations
 
+import copy
 import os
+import pickle
 from typing import Any, ClassVar
 
 import mujoco
@@ -22,7 +24,8 @@ from gymnasium.envs.mujoco import MujocoEnv
 from gymnasium.spaces import Box
 from numpy.typing import NDArray
 
-from .terms import Coefficients, SensorLayout, StepTerms, compute_step, sample_reset_state, validate_env_kwargs
+from . import physics
+from .terms import Coefficients, SensorLayout, StepTerms, sample_reset_state, validate_env_kwargs
 
 ASSETS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 
@@ -140,16 +143,15 @@ class GaeLocomotionEnv(MujocoEnv):
         self._substep_sensors = list(self._terms.sensordata[0])
         self._action = self._terms.action[0]
         self._state = self._terms.state[0]
-        self._outputs = self._terms.outputs[0]
         self._caller_unstable = self._terms.caller_unstable
-        self._sensor_view = self.data.sensordata  # views of MjData's own arrays
-        self._ctrl = self.data.ctrl
-        self._instability_counters = self.data.warning.number[INSTABILITY_WARNINGS]  # a view of MuJoCo's counters
         self._action_shape = (self.model.nu,)
         self._control_dt = self.dt
         self._half_timestep = 0.5 * self.model.opt.timestep
         self._last_finite_state = np.concatenate([self.data.qpos, self.data.qvel])  # [qpos, qvel], not the caller's
-        self._warnings_seen = self._instability_count()
+        self._observation = self._last_finite_state[self.observation_start :]
+        self._terms.set_coefficients(self.coefs)
+        #: the compiled step and MuJoCo's instability count at the end of the last step or reset
+        self._binding = physics.Binding(self.model, self.data, self._control_dt, self._terms, self._last_finite_state)
 
     # ------------------------------------------------------------------ state
 
@@ -163,53 +165,80 @@ class GaeLocomotionEnv(MujocoEnv):
         """Height of the root body's origin (m): ``qpos[2]``."""
         return float(self.data.qpos[2])
 
-    def _instability_count(self) -> int:
-        return sum(self._instability_counters.tolist())
-
     # ------------------------------------------------------------------ step
 
     def step(self, action: NDArray[np.float32]) -> tuple[NDArray[np.float64], np.float64, bool, bool, dict[str, Any]]:
         model, data = self.model, self.data
         if getattr(action, "shape", None) != self._action_shape and np.shape(action) != self._action_shape:
             raise ValueError(f"Action dimension mismatch. Expected {self._action_shape}, found {np.shape(action)}")
-        np.copyto(self._action, action)
-        # compared with the count at the end of the last step/reset, so that an instability raised in
-        # between (e.g. by set_state's mj_forward, after which MuJoCo has already auto-reset) is caught too
-        warnings_before = self._warnings_seen
-        time_before = data.time
-        np.copyto(self._ctrl, self._action)  # MuJoCo clamps to ctrlrange [-1, 1]; terms.py flags a non-finite action
-        for sensors in self._substep_sensors:
-            mujoco.mj_step(model, data)
-            np.copyto(sensors, self._sensor_view)
-        mujoco.mj_getState(model, data, self._state, _QPOS_QVEL)
-        # an auto-reset puts time back to 0 (both paths check this); the warning counters catch the rest
-        self._warnings_seen = self._instability_count()
-        self._caller_unstable[0] = self._warnings_seen > warnings_before or (
-            abs(data.time - time_before - self._control_dt) > self._half_timestep
+        self._action[:] = action
+        terms = self._terms
+        binding = self._binding
+        if terms._coefs is not self.coefs:  # new coefficients
+            terms.set_coefficients(self.coefs)
+        if physics.COMPILED_STEP:
+            binding.step()
+        else:
+            self._python_physics(model, data)
+            binding.finish()
+        forward, ctrl, impact, alive, cost, x_velocity, x_position, root_height, _, unstable, terminated = (
+            binding.report.tolist()
         )
-        terms = compute_step(self.coefs, self._terms)
-        forward, ctrl, impact, alive, x_velocity, _ = self._outputs.tolist()
-        reward = terms.reward[0]
-        unstable = bool(terms.unstable[0])
-        state = self._last_finite_state
-        if not unstable:
-            np.copyto(state, self._state)
-        observation = state[self.observation_start :].copy()  # not our array: the caller may modify it
         info = {
             "reward_forward": forward,
             "reward_ctrl": ctrl,
             "reward_impact": impact,
             "reward_alive": alive,
-            "cost": float(-reward),
+            "cost": cost,
             "x_velocity": x_velocity,
-            "x_position": float(state[0]),
-            "root_height": float(state[2]),
-            "unstable": unstable,
+            "x_position": x_position,
+            "root_height": root_height,
+            "unstable": unstable == 1.0,
         }
         if self.render_mode == "human":
             self.render()
-        # truncation is left to the TimeLimit wrapper added by gym.make (max_episode_steps)
-        return observation, reward, bool(terms.terminated[0]), False, info
+        # the observation is a copy (the caller may modify it); truncation is left to gym.make's TimeLimit
+        return self._observation.copy(), terms.reward[0], terminated == 1.0, False, info
+
+    def _python_physics(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
+        """What :meth:`gae_envs.physics.Binding.step` does before :meth:`~gae_envs.physics.Binding.finish`, from Python."""
+        # compared with the count at the end of the last step/reset, so that an instability raised in
+        # between (e.g. by set_state's mj_forward, after which MuJoCo has already auto-reset) is caught too
+        warnings_before = self._binding.seen
+        time_before = data.time
+        np.copyto(data.ctrl, self._action)  # MuJoCo clamps to ctrlrange [-1, 1]; terms.py flags a non-finite action
+        for sensors in self._substep_sensors:
+            mujoco.mj_step(model, data)
+            np.copyto(sensors, data.sensordata)
+        mujoco.mj_getState(model, data, self._state, _QPOS_QVEL)
+        # an auto-reset puts time back to 0 (both paths check this); the warning counters catch the rest
+        seen = self._binding.count()
+        self._binding.seen = seen
+        self._caller_unstable[0] = seen > warnings_before or (
+            abs(data.time - time_before - self._control_dt) > self._half_timestep
+        )
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> GaeLocomotionEnv:
+        """A copy in the same state: a new env from the same arguments, with this one's MuJoCo state and generator.
+
+        The state is ``mjSTATE_INTEGRATION`` (time, ``qpos``, ``qvel``, controls, applied forces, warm start), so
+        the copy's next steps are this env's bit for bit. The copy is built from the constructor's arguments
+        (``EzPickle``, as ``pickle`` does): changes made to ``model`` after construction are not copied.
+        """
+        new: GaeLocomotionEnv = pickle.loads(pickle.dumps(self))
+        memo[id(self)] = new
+        new.coefs = self.coefs
+        spec = mujoco.mjtState.mjSTATE_INTEGRATION
+        state = np.zeros(mujoco.mj_stateSize(self.model, spec))
+        mujoco.mj_getState(self.model, self.data, state, spec)
+        mujoco.mj_setState(new.model, new.data, state, spec)
+        mujoco.mj_forward(new.model, new.data)
+        new._last_finite_state[:] = self._last_finite_state
+        new._binding.mark_counters()  # the copy's own (fresh) MuJoCo counters
+        if self._np_random is not None:
+            new._np_random = copy.deepcopy(self._np_random, memo)
+            new._np_random_seed = self._np_random_seed
+        return new
 
     # ----------------------------------------------------------------- reset
 
@@ -223,7 +252,7 @@ class GaeLocomotionEnv(MujocoEnv):
         qpos, qvel = sample_reset_state(self.model, self._scratch, self.np_random, self.reset_noise_scale, self._floor_id)
         self.set_state(qpos, qvel)
         mujoco.mj_getState(self.model, self.data, self._last_finite_state, _QPOS_QVEL)
-        self._warnings_seen = self._instability_count()
+        self._binding.mark_counters()
         return self._last_finite_state[self.observation_start :].copy()
 
     def _get_reset_info(self) -> dict[str, Any]:

@@ -241,6 +241,69 @@ class StepTerms:
 
 
 @numba.njit(cache=True, nogil=True)
+def _world_terms(
+    b: int,
+    sensordata: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    flags: NDArray[np.bool_],
+    integers: NDArray[np.intp],
+    constants: NDArray[np.float64],
+    outputs: NDArray[np.float64],
+) -> None:  # pragma: no cover - compiled; its results are tested through compute_step
+    """The terms of world ``b``: one pass over its record, in plain float arithmetic (IEEE, no fastmath).
+
+    The one implementation of the formulas: :func:`_step_kernel` calls it for every world, and the single
+    environment's compiled step (:mod:`gae_envs.physics`) for its one world.
+    """
+    n_sub = sensordata.shape[1]
+    com_vel_x, height_column, fall_terminates, n_groups = integers[0], integers[1], integers[2] != 0, integers[3]
+    first_torque = 4 + 3 * n_groups
+    w_forward, w_ctrl, w_impact, alive_reward = constants[0], constants[1], constants[2], constants[3]
+    fall_threshold, weight, max_torque_sq = constants[4], constants[5], constants[6]
+    velocity = 0.0
+    torque_sq = 0.0
+    excess_sq = 0.0
+    for k in range(n_sub):
+        row = sensordata[b, k]
+        velocity += row[com_vel_x]
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        for g in range(4, first_torque, 3):  # the net force on all the feet (blocks)
+            fx += row[integers[g]]
+            fy += row[integers[g + 1]]
+            fz += row[integers[g + 2]]
+        excess = math.sqrt(fx * fx + fy * fy + fz * fz) - weight
+        if excess > 0.0:
+            excess_sq += excess * excess
+        for j in range(first_torque, integers.shape[0]):
+            tau = row[integers[j]]
+            torque_sq += tau * tau
+    total = 0.0  # a NaN or inf in the action or the final state makes the sum non-finite
+    for j in range(inputs.shape[1]):
+        total += inputs[b, j]
+    bad = flags[b, 0] or not math.isfinite(total)
+    done = bad or (fall_terminates and inputs[b, height_column] < fall_threshold)
+    flags[b, 1] = bad
+    flags[b, 2] = done
+    out = outputs[b]
+    if bad:
+        out[0] = 0.0
+        out[1] = -w_ctrl * max_torque_sq
+        out[2] = 0.0
+        out[3] = 0.0
+        out[4] = 0.0
+    else:
+        x_velocity = velocity / n_sub
+        out[0] = w_forward * x_velocity
+        out[1] = -w_ctrl * (torque_sq / n_sub)
+        out[2] = -w_impact * (excess_sq / n_sub)
+        out[3] = 0.0 if done else alive_reward
+        out[4] = x_velocity
+    out[5] = out[0] + out[1] + out[2] + out[3]  # the exact float sum, left to right (tests check it with ==)
+
+
+@numba.njit(cache=True, nogil=True)
 def _step_kernel(
     sensordata: NDArray[np.float64],
     inputs: NDArray[np.float64],
@@ -249,57 +312,9 @@ def _step_kernel(
     constants: NDArray[np.float64],
     outputs: NDArray[np.float64],
 ) -> None:  # pragma: no cover - compiled; its results are tested through compute_step
-    """:func:`compute_step` for every world: one pass over its record, in plain float arithmetic (IEEE, no fastmath).
-
-    Six arguments (a call's cost grows with their number): the layout of :class:`StepTerms`.
-    """
-    n_worlds, n_sub = sensordata.shape[0], sensordata.shape[1]
-    com_vel_x, height_column, fall_terminates, n_groups = integers[0], integers[1], integers[2] != 0, integers[3]
-    first_torque = 4 + 3 * n_groups
-    w_forward, w_ctrl, w_impact, alive_reward = constants[0], constants[1], constants[2], constants[3]
-    fall_threshold, weight, max_torque_sq = constants[4], constants[5], constants[6]
-    for b in range(n_worlds):
-        velocity = 0.0
-        torque_sq = 0.0
-        excess_sq = 0.0
-        for k in range(n_sub):
-            row = sensordata[b, k]
-            velocity += row[com_vel_x]
-            fx = 0.0
-            fy = 0.0
-            fz = 0.0
-            for g in range(4, first_torque, 3):  # the net force on all the feet (blocks)
-                fx += row[integers[g]]
-                fy += row[integers[g + 1]]
-                fz += row[integers[g + 2]]
-            excess = math.sqrt(fx * fx + fy * fy + fz * fz) - weight
-            if excess > 0.0:
-                excess_sq += excess * excess
-            for j in range(first_torque, integers.shape[0]):
-                tau = row[integers[j]]
-                torque_sq += tau * tau
-        total = 0.0  # a NaN or inf in the action or the final state makes the sum non-finite
-        for j in range(inputs.shape[1]):
-            total += inputs[b, j]
-        bad = flags[b, 0] or not math.isfinite(total)
-        done = bad or (fall_terminates and inputs[b, height_column] < fall_threshold)
-        flags[b, 1] = bad
-        flags[b, 2] = done
-        out = outputs[b]
-        if bad:
-            out[0] = 0.0
-            out[1] = -w_ctrl * max_torque_sq
-            out[2] = 0.0
-            out[3] = 0.0
-            out[4] = 0.0
-        else:
-            x_velocity = velocity / n_sub
-            out[0] = w_forward * x_velocity
-            out[1] = -w_ctrl * (torque_sq / n_sub)
-            out[2] = -w_impact * (excess_sq / n_sub)
-            out[3] = 0.0 if done else alive_reward
-            out[4] = x_velocity
-        out[5] = out[0] + out[1] + out[2] + out[3]  # the exact float sum, left to right (tests check it with ==)
+    """:func:`compute_step` for every world, in order (six arguments: a call's cost grows with their number)."""
+    for b in range(sensordata.shape[0]):
+        _world_terms(b, sensordata, inputs, flags, integers, constants, outputs)
 
 
 def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:

@@ -6,6 +6,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set before a GL context is made
 
+import copy
+import dataclasses
 import pickle
 import subprocess
 import sys
@@ -17,6 +19,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import gae_envs
+import gae_envs.physics as gae_physics
 from gae_envs.base import INSTABILITY_WARNINGS, GaeLocomotionEnv
 from gae_envs.humanoid import GaeHumanoidEnv
 from gae_envs.tars import GaeTARSEnv
@@ -245,6 +248,90 @@ def test_reward_is_exact_sum_of_info_terms(env_id):
         if terminated or truncated:
             env.reset()
     assert touched_down  # the impact term was exercised, not only its zero
+
+
+def _trajectory(env_id: str, compiled: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[list[np.ndarray], int]:
+    """Observations, rewards, flags and every info value of 600 random steps, across resets, with a NaN action, a
+    state set to a huge velocity (MuJoCo resets it) and new coefficients half-way."""
+    monkeypatch.setattr(gae_physics, "COMPILED_STEP", compiled)
+    env = gym.make(env_id)
+    rng = np.random.default_rng(5)
+    obs, _ = env.reset(seed=11)
+    rows = [obs]
+    unstable = 0
+    for i in range(600):
+        action = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
+        if i == 100:
+            action[1] = np.nan
+        if i == 200:
+            base = env.unwrapped
+            base.set_state(base.data.qpos.copy(), np.full(base.model.nv, 1e12))
+        if i == 300:
+            base = env.unwrapped
+            base.coefs = dataclasses.replace(base.coefs, alive_reward=0.5, impact_cost_weight=1e-5)
+        obs, reward, terminated, truncated, info = env.step(action)
+        rows.append(np.concatenate([obs, [reward, terminated, truncated], [info[key] for key in sorted(info)]]))
+        unstable += info["unstable"]
+        if terminated or truncated:
+            obs, _ = env.reset()
+            rows.append(obs)
+    return rows, unstable
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_compiled_step_equals_the_calls_from_python(env_id, monkeypatch, tmp_path):
+    """The single env's one compiled call (MuJoCo's C mj_step from Numba) gives bit for bit what the same calls
+    from Python give: every observation, reward, flag and info value, across resets, a NaN action, an
+    instability and a change of coefficients."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory
+    assert gae_physics.COMPILED_STEP  # MuJoCo's C library was found: the compiled call is what runs here
+    compiled, unstable = _trajectory(env_id, True, monkeypatch)
+    python, _ = _trajectory(env_id, False, monkeypatch)
+    assert len(compiled) == len(python) > 600
+    for i, (a, b) in enumerate(zip(compiled, python, strict=True)):
+        assert a.tobytes() == b.tobytes(), i
+    assert unstable == 2  # the NaN action and the huge velocity, each detected
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_a_deep_copy_continues_as_the_original(env_id):
+    """copy.deepcopy mid-episode: a new MjData, and the copy's next steps and reset are the original's bit for bit,
+    while the original is left as it was."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        env.step(rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32))
+    twin = copy.deepcopy(env)
+    assert twin.unwrapped.data is not env.unwrapped.data
+    for action in rng.uniform(-1.0, 1.0, (100, *env.action_space.shape)).astype(np.float32):
+        a, b = env.step(action), twin.step(action)
+        assert a[0].tobytes() == b[0].tobytes() and a[1:4] == b[1:4] and a[4] == b[4]
+    assert env.reset()[0].tobytes() == twin.reset()[0].tobytes()  # the same generator state
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_compiled_step_records_what_mj_step_gives(env_id):
+    """The sensors after each substep and the state after the step, as the compiled call records them, equal a
+    loop of ``mujoco.mj_step`` from Python on a copy of the same state."""
+    env = make_unwrapped(env_id)
+    env.reset(seed=2)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        env.step(rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32))
+    twin = mujoco.MjData(env.model)
+    spec = mujoco.mjtState.mjSTATE_INTEGRATION
+    state = np.zeros(mujoco.mj_stateSize(env.model, spec))
+    mujoco.mj_getState(env.model, env.data, state, spec)
+    mujoco.mj_setState(env.model, twin, state, spec)
+    action = rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32)
+    env.step(action)
+    twin.ctrl[:] = action
+    for k in range(env.frame_skip):
+        mujoco.mj_step(env.model, twin)
+        assert env._terms.sensordata[0, k].tobytes() == twin.sensordata.tobytes(), k
+    assert env._terms.state[0].tobytes() == np.concatenate([twin.qpos, twin.qvel]).tobytes()
+    assert env.data.time == twin.time
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

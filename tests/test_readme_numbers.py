@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import sweep_report  # noqa: E402  (benchmarks/ is not a package)
 
 SWEEPS = ["fig3_cartpole", "fig45_robots", "fig4_humanoid_1m", "fig5_tars_1m", "critic_ablation", "robots_learnable"]
-SWEEPS += ["peers_mujoco", "fig5_tars_gait"]
+SWEEPS += ["peers_mujoco", "fig5_tars_gait", "fig4_humanoid_gait"]
 
 
 def section(heading: str) -> str:
@@ -138,6 +138,40 @@ def test_figures_4_and_5():
     zero_finals = sorted(finals[("GaeTARS-v0", "lambda=0")])
     assert "λ = 0's mean is carried by one seed" in text
     assert np.mean(zero_finals[:-1]) < min(np.mean(f) for key, f in finals.items() if key[1] != "lambda=0")
+
+
+def test_figure_4_at_the_gait_budget():
+    """The bullet's areas, finals and seed counts: the report's summary and gait_grid's committed evaluations."""
+    import gait_grid
+
+    text = bullet("Figure 4 at the gait budget")
+    assert grid("fig4_humanoid_gait")["n_timesteps"] == 15_000_000 and "3 seeds × 1.5e7 steps per λ" in text
+    rows = {label: row for (_, label), row in summary("fig4_humanoid_gait").items()}
+    assert {row["seeds"] for row in rows.values()} == {3}
+    best = max(rows, key=lambda label: rows[label]["auc_mean"])
+    assert f"the fastest learning is at {lam(best)}, inside the paper's [0.92, 0.98]" in text
+    assert 0.92 <= float(best.split("=")[1]) <= 0.98
+    others = sorted((label for label in rows if label != best), key=lambda label: -rows[label]["auc_mean"])
+    quoted = ", ".join(f"{rows[label]['auc_mean']:.1f} at {lam(label)}" for label in others[:-1])
+    assert f"{rows[best]['auc_mean']:.1f} ± {rows[best]['auc_se']:.1f}, against {quoted} and " in " ".join(text.split())
+    assert f"{rows[others[-1]]['auc_mean']:.1f} at {lam(others[-1])}" in text
+    for label in ("lambda=0.96", "lambda=0.98", "lambda=1"):
+        assert f"{rows[label]['final_return_mean']:.1f} ± {rows[label]['final_return_se']:.1f}" in text
+    near, behind = rows["lambda=0.96"], rows["lambda=0.98"]  # "differ by less than their standard errors together"
+    assert abs(near["final_return_mean"] - behind["final_return_mean"]) < near["final_return_se"] + behind["final_return_se"]
+    one = rows["lambda=1"]  # "λ = 1 ends behind"
+    assert one["final_return_mean"] + one["final_return_se"] < behind["final_return_mean"] - behind["final_return_se"]
+    met: dict[str, int] = {}
+    for path in (RESULTS / "fig4_humanoid_gait" / "evals").glob("*.json"):
+        record = json.loads(path.read_text(encoding="utf-8"))
+        mean = record["mean"]
+        ok = gait_grid.meets(mean["length"], mean["forward_speed"], gait_grid.TARGETS[record["env"]])
+        met[record["label"]] = met.get(record["label"], 0) + ok
+    assert sum(1 for _ in (RESULTS / "fig4_humanoid_gait" / "evals").glob("*.json")) == 12
+    assert f"{lam('lambda=0.96')} meets the gait target on {met['lambda=0.96']} of 3 seeds" in text
+    assert f"{lam('lambda=0.98')} on {met['lambda=0.98']} of 3" in text
+    assert f"{lam('lambda=1')} on {met['lambda=1']} of 3" in text
+    assert met["lambda=0"] == 0 and "λ = 0 on none" in text
 
 
 def test_figure_5_at_the_gait_budget():
@@ -448,20 +482,29 @@ def test_environment_table_is_the_envs():
 
 
 def test_env_step_cost_table_in_the_env_docs():
-    """docs/envs.md's step-cost table: both idle runs of one window, to the printed rounding, and the verdict."""
-    docs = (ROOT / "docs" / "envs.md").read_text(encoding="utf-8")
-    before, after = (
+    """docs/envs.md's step-cost table: the compiled step's idle run and the code before it (the kernel, b27ae3f) in
+    the same window, to the printed rounding, and the verdict on issue 14's 1.5×."""
+    docs = " ".join((ROOT / "docs" / "envs.md").read_text(encoding="utf-8").split())
+    before, now = (
         {(r["env"], r["policy"]): r for r in json.loads((RESULTS / "env_step" / name).read_text(encoding="utf-8"))["rows"]}
-        for name in ("before_kernel_idle.json", "after_kernel_idle.json")
+        for name in ("before_compiled_idle.json", "compiled_idle.json")
     )
-    assert before.keys() == after.keys() and len(after) == 4
-    for key, now in after.items():
+    assert before.keys() == now.keys() and len(now) == 4
+    for key, r in now.items():
         old = before[key]
         row = (
-            f"| {key[0]} | {key[1]} | {old['physics_us']:.1f} / {now['physics_us']:.1f} "
-            f"| {old['raw_env_us']:.1f} ({old['raw_ratio']:.2f}×) | {now['raw_env_us']:.1f} ({now['raw_ratio']:.2f}×) "
-            f"| {now['gym_make_env_us']:.1f} ({now['gym_make_ratio']:.2f}×) |"
+            f"| {key[0]} | {key[1]} | {r['physics_us']:.1f} | {r['raw_env_us']:.1f} ({r['raw_ratio']:.2f}×) "
+            f"| {r['gym_make_env_us']:.1f} ({r['gym_make_ratio']:.2f}×) "
+            f"| {r['python_calls_env_us']:.1f} ({r['python_calls_ratio']:.2f}×) "
+            f"| {old['raw_env_us']:.1f} ({old['raw_ratio']:.2f}×) |"
         )
         assert row in docs, row
-    ratios = [r[k] for r in after.values() for k in ("raw_ratio", "gym_make_ratio")]
-    assert min(ratios) > 1.5 and f"{min(ratios):.2f}–{max(ratios):.2f}×" in " ".join(docs.split())  # "not reached"
+        assert r["raw_ratio"] < old["raw_ratio"] and r["raw_ratio"] < r["python_calls_ratio"]
+    raw = [r["raw_ratio"] for r in now.values()]
+    wrapped = [r["gym_make_ratio"] for r in now.values()]
+    assert f"raw {min(raw):.2f}–{max(raw):.2f}×" in docs
+    assert f"through `gym.make` {min(wrapped):.2f}–{max(wrapped):.2f}×" in docs
+    if max(raw) <= 1.5:
+        assert "issue 14's ≤ 1.5× is reached" in docs
+    else:
+        assert "issue 14's ≤ 1.5× is not reached" in docs

@@ -140,13 +140,15 @@ def test_figures_4_and_5():
     assert np.mean(zero_finals[:-1]) < min(np.mean(f) for key, f in finals.items() if key[1] != "lambda=0")
 
 
-def test_figure_4_at_the_gait_budget():
-    """The bullet's areas, finals and seed counts: the report's summary and gait_grid's committed evaluations."""
+def check_gait_budget_bullet(name: str, head: str) -> tuple[str, dict[str, dict[str, Any]], dict[str, int]]:
+    """What the Figure 4 and Figure 5 gait-budget bullets share: the budget, the areas under the curve in order
+    and the fastest λ, against the report's summary; returns the bullet, the summary rows by label and the number
+    of seeds per label that meet the gait target in gait_grid's 12 committed evaluations."""
     import gait_grid
 
-    text = bullet("Figure 4 at the gait budget")
-    assert grid("fig4_humanoid_gait")["n_timesteps"] == 15_000_000 and "3 seeds × 1.5e7 steps per λ" in text
-    rows = {label: row for (_, label), row in summary("fig4_humanoid_gait").items()}
+    text = bullet(head)
+    assert grid(name)["n_timesteps"] == 15_000_000 and "3 seeds × 1.5e7 steps per λ" in text
+    rows = {label: row for (_, label), row in summary(name).items()}
     assert {row["seeds"] for row in rows.values()} == {3}
     best = max(rows, key=lambda label: rows[label]["auc_mean"])
     assert f"the fastest learning is at {lam(best)}, inside the paper's [0.92, 0.98]" in text
@@ -155,20 +157,27 @@ def test_figure_4_at_the_gait_budget():
     quoted = ", ".join(f"{rows[label]['auc_mean']:.1f} at {lam(label)}" for label in others[:-1])
     assert f"{rows[best]['auc_mean']:.1f} ± {rows[best]['auc_se']:.1f}, against {quoted} and " in " ".join(text.split())
     assert f"{rows[others[-1]]['auc_mean']:.1f} at {lam(others[-1])}" in text
+    evals = list((RESULTS / name / "evals").glob("*.json"))
+    assert len(evals) == 12
+    met: dict[str, int] = {}
+    for path in evals:
+        record = json.loads(path.read_text(encoding="utf-8"))
+        mean = record["mean"]
+        ok = gait_grid.meets(mean["length"], mean["forward_speed"], gait_grid.TARGETS[record["env"]])
+        met[record["label"]] = met.get(record["label"], 0) + ok
+    assert f"{lam('lambda=0.96')} meets the gait target on {met['lambda=0.96']} of 3 seeds" in text
+    return text, rows, met
+
+
+def test_figure_4_at_the_gait_budget():
+    """The bullet's areas, finals and seed counts: the report's summary and gait_grid's committed evaluations."""
+    text, rows, met = check_gait_budget_bullet("fig4_humanoid_gait", "Figure 4 at the gait budget")
     for label in ("lambda=0.96", "lambda=0.98", "lambda=1"):
         assert f"{rows[label]['final_return_mean']:.1f} ± {rows[label]['final_return_se']:.1f}" in text
     near, behind = rows["lambda=0.96"], rows["lambda=0.98"]  # "differ by less than their standard errors together"
     assert abs(near["final_return_mean"] - behind["final_return_mean"]) < near["final_return_se"] + behind["final_return_se"]
     one = rows["lambda=1"]  # "λ = 1 ends behind"
     assert one["final_return_mean"] + one["final_return_se"] < behind["final_return_mean"] - behind["final_return_se"]
-    met: dict[str, int] = {}
-    for path in (RESULTS / "fig4_humanoid_gait" / "evals").glob("*.json"):
-        record = json.loads(path.read_text(encoding="utf-8"))
-        mean = record["mean"]
-        ok = gait_grid.meets(mean["length"], mean["forward_speed"], gait_grid.TARGETS[record["env"]])
-        met[record["label"]] = met.get(record["label"], 0) + ok
-    assert sum(1 for _ in (RESULTS / "fig4_humanoid_gait" / "evals").glob("*.json")) == 12
-    assert f"{lam('lambda=0.96')} meets the gait target on {met['lambda=0.96']} of 3 seeds" in text
     assert f"{lam('lambda=0.98')} on {met['lambda=0.98']} of 3" in text
     assert f"{lam('lambda=1')} on {met['lambda=1']} of 3" in text
     assert met["lambda=0"] == 0 and "λ = 0 on none" in text
@@ -176,30 +185,10 @@ def test_figure_4_at_the_gait_budget():
 
 def test_figure_5_at_the_gait_budget():
     """The bullet's areas, finals and seed counts: the report's summary and gait_grid's committed evaluations."""
-    import gait_grid
-
-    text = bullet("Figure 5 at the gait budget")
-    assert grid("fig5_tars_gait")["n_timesteps"] == 15_000_000 and "3 seeds × 1.5e7 steps per λ" in text
-    rows = {label: row for (_, label), row in summary("fig5_tars_gait").items()}
-    assert {row["seeds"] for row in rows.values()} == {3}
-    best = max(rows, key=lambda label: rows[label]["auc_mean"])
-    assert f"the fastest learning is at {lam(best)}, inside the paper's [0.92, 0.98]" in text
-    assert 0.92 <= float(best.split("=")[1]) <= 0.98
-    others = sorted((label for label in rows if label != best), key=lambda label: -rows[label]["auc_mean"])
-    quoted = ", ".join(f"{rows[label]['auc_mean']:.1f} at {lam(label)}" for label in others[:-1])
-    assert f"{rows[best]['auc_mean']:.1f} ± {rows[best]['auc_se']:.1f}, against {quoted} and " in " ".join(text.split())
-    assert f"{rows[others[-1]]['auc_mean']:.1f} at {lam(others[-1])}" in text
+    text, rows, met = check_gait_budget_bullet("fig5_tars_gait", "Figure 5 at the gait budget")
     for label in ("lambda=1", "lambda=0.98"):
         assert f"{rows[label]['final_return_mean']:.1f} ± {rows[label]['final_return_se']:.1f}" in text
     assert rows["lambda=1"]["final_return_mean"] < rows["lambda=0.98"]["final_return_mean"]  # "λ = 1 ends behind"
-    met: dict[str, int] = {}
-    for path in (RESULTS / "fig5_tars_gait" / "evals").glob("*.json"):
-        record = json.loads(path.read_text(encoding="utf-8"))
-        mean = record["mean"]
-        ok = gait_grid.meets(mean["length"], mean["forward_speed"], gait_grid.TARGETS[record["env"]])
-        met[record["label"]] = met.get(record["label"], 0) + ok
-    assert sum(1 for _ in (RESULTS / "fig5_tars_gait" / "evals").glob("*.json")) == 12
-    assert f"{lam('lambda=0.96')} meets the gait target on {met['lambda=0.96']} of 3 seeds" in text
     assert f"{lam('lambda=0.98')} on {met['lambda=0.98']} of 3" in text
     assert met["lambda=0"] == met["lambda=1"] == 0 and "λ = 0 and λ = 1 on none" in text
 

@@ -115,17 +115,27 @@ def raw_env_rate(env_id: str, n_envs: int, seed: int, vec_env: str, steps: int, 
 
 
 def run(
-    algo: str, env_id: str, n_envs: int, args: argparse.Namespace, vec_env: str | None = None, batch: int | None = None
+    algo: str,
+    env_id: str,
+    n_envs: int,
+    args: argparse.Namespace,
+    vec_env: str | None = None,
+    batch: int | None = None,
+    curvature: int | None = None,
 ) -> dict[str, Any]:
-    """Train ``algo`` for ``args.iterations`` timed iterations of ``batch`` transitions (default ``args.n_steps``)."""
+    """
+    Train ``algo`` for ``args.iterations`` timed iterations of ``batch`` transitions (default ``args.n_steps``),
+    GAETRPO with ``curvature_sub_sampling_factor`` ``curvature`` (default ``args.curvature_sub_sampling``).
+    """
     vec_env = vec_env or args.vec_env
     env = make_env(env_id, n_envs, args.seed, vec_env, args.nthread)
     n_steps = (batch or args.n_steps) // n_envs
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
     if algo.startswith("GAETRPO") and args.slow_collector:
         kwargs["fast_rollouts"] = False
-    if algo.startswith("GAETRPO") and args.curvature_sub_sampling > 1:
-        kwargs["curvature_sub_sampling_factor"] = args.curvature_sub_sampling
+    curvature = args.curvature_sub_sampling if curvature is None else curvature
+    if algo.startswith("GAETRPO") and curvature > 1:
+        kwargs["curvature_sub_sampling_factor"] = curvature
     name, variant_kwargs = VARIANTS[algo]
     model = algo_class(name)("MlpPolicy", env, **kwargs, **variant_kwargs)
     model.learn(n_steps * n_envs)  # warm-up iteration (not timed)
@@ -227,14 +237,17 @@ def before_tree_rate(tree: str, env_id: str, n_envs: int, args: argparse.Namespa
             return float(json.load(handle)["results"][0]["steps_per_s"])
 
 
-def zoo_recipe(env_id: str) -> tuple[int, int]:
-    """``(n_envs, n_steps)`` of the env's entry in ``zoo_hyperparams/gae_trpo.yml`` (what ``sb3-gae train`` uses)."""
+def zoo_recipe(env_id: str) -> tuple[int, int, int]:
+    """
+    ``(n_envs, n_steps, curvature_sub_sampling_factor)`` of the env's entry in ``zoo_hyperparams/gae_trpo.yml``
+    (what ``sb3-gae train`` uses; the factor is 1 where the entry does not set it).
+    """
     import yaml
 
     path = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "zoo_hyperparams", "gae_trpo.yml")
     with open(path) as handle:
         entry = yaml.safe_load(handle)[env_id]
-    return int(entry["n_envs"]), int(entry["n_steps"])
+    return int(entry["n_envs"]), int(entry["n_steps"]), int(entry.get("curvature_sub_sampling_factor", 1))
 
 
 def _print_training(title: str, rows: list[dict[str, Any]], one_core: float, baseline: float) -> None:
@@ -298,15 +311,19 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
         for n_envs in args.n_envs:
             training += [run(algo, env_id, n_envs, args, vec_env="batched") for algo in ("GAETRPO", "TRPO")]
         # the zoo recipe (what the documented `sb3-gae train --algo gae_trpo --env <id>` runs): its envs and batch
-        recipe_envs, recipe_steps = zoo_recipe(env_id)
+        recipe_envs, recipe_steps, recipe_k = zoo_recipe(env_id)
         recipe_batch = recipe_envs * recipe_steps
-        recipe = [run(algo, env_id, recipe_envs, args, vec_env="batched", batch=recipe_batch) for algo in ("GAETRPO", "TRPO")]
+        recipe = [
+            run(algo, env_id, recipe_envs, args, vec_env="batched", batch=recipe_batch, curvature=recipe_k)
+            for algo in ("GAETRPO", "TRPO")
+        ]
         baseline = training[0]["steps_per_s"]
         before = before_tree_rate(args.before_tree, env_id, baseline_n, args) if args.before_tree else None
         threads = f"{args.iterations} iterations, {args.threads} torch thread(s){label}"
         _print_training(f"{env_id}: training, batch {args.n_steps}, {threads}", training, one_core, baseline)
         _print_training(
-            f"{env_id}: training, zoo recipe ({recipe_envs} envs x {recipe_steps} steps = batch {recipe_batch}), {threads}",
+            f"{env_id}: training, zoo recipe ({recipe_envs} envs x {recipe_steps} steps = batch {recipe_batch}, GAETRPO's "
+            f"curvature_sub_sampling_factor {recipe_k}), {threads}",
             recipe,
             one_core,
             baseline,

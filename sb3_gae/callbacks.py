@@ -85,10 +85,14 @@ class DashboardCallback(BaseCallback):
         self.record_hparams = record_hparams
         self._sums: dict[str, float] = {}
         self._counts: dict[str, int] = {}
+        self._tracked_cache: dict[str, bool] = {}  # key -> whether it is averaged (the names repeat every step)
         self._ended = False
 
     def _tracked(self, key: str) -> bool:
-        return key in self.info_keys or key.startswith(self.info_prefixes)
+        tracked = self._tracked_cache.get(key)
+        if tracked is None:
+            tracked = self._tracked_cache[key] = key in self.info_keys or key.startswith(self.info_prefixes)
+        return tracked
 
     def hparams(self) -> dict[str, bool | str | float | int]:
         """
@@ -125,15 +129,18 @@ class DashboardCallback(BaseCallback):
             self.logger.record("hparams", HParam(self.hparams(), metrics), exclude=_TENSORBOARD_ONLY)
 
     def _on_step(self) -> bool:
-        for info in self.locals.get("infos", ()):
-            for key, raw in info.items():
-                if not self._tracked(key):
-                    continue
-                value = _scalar(raw)
-                if value is None:
-                    continue
-                self._sums[key] = self._sums.get(key, 0.0) + value
-                self._counts[key] = self._counts.get(key, 0) + 1
+        infos = self.locals.get("infos") or ()
+        if not infos:
+            return True
+        # one column per tracked key, all environments at once (a per-entry loop costs about as much as the
+        # batched robots' physics at 32 envs); an env whose info lacks the key does not count for it
+        for key in [key for key in set().union(*infos) if self._tracked(key)]:
+            column = [info[key] for info in infos if key in info]
+            if not all(type(value) is float for value in column):  # Python floats: the common case, no conversion
+                column = [value for value in map(_scalar, column) if value is not None]
+            if column:
+                self._sums[key] = sum(column, self._sums.get(key, 0.0))
+                self._counts[key] = self._counts.get(key, 0) + len(column)
         return True
 
     def _on_rollout_end(self) -> None:

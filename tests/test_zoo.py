@@ -403,3 +403,30 @@ def test_plot_needs_runs(tmp_path):
     with pytest.raises(FileNotFoundError, match="no run"):
         plot_runs(str(tmp_path), [ALGO_NAME], ["CartPole-v1"], str(tmp_path / "x.png"))
     assert not os.path.exists(tmp_path / "x.png")
+
+
+def test_dashboard_averages_each_key_over_the_envs_that_report_it():
+    # several envs whose infos differ: a key some envs lack, numpy scalars, a 0-d array, an int, a bool and a
+    # string (not averaged), against the mean computed entry by entry
+    callback = DashboardCallback()
+    steps = [
+        [
+            {"reward_a": 1.0, "cost": np.float32(0.5), "reward_flag": True, "x": 3.0},
+            {"reward_a": 2.0, "cost": np.array(1.5), "reward_b": 4, "reward_name": "fast"},
+            {"reward_a": np.float64(6.0), "terminal_observation": np.zeros(3)},
+        ],
+        [{"reward_a": -1.0, "reward_b": 0.5, "cost": 2.0}, {"reward_a": 0.25}],
+    ]
+    for infos in steps:
+        callback.locals = {"infos": infos}
+        assert callback._on_step()
+    expected = {}
+    for infos in steps:
+        for info in infos:
+            for key, value in info.items():
+                if key.startswith(("reward_", "cost")) and not isinstance(value, bool | str):
+                    expected.setdefault(key, []).append(float(value))
+    assert set(callback._sums) == set(expected) == {"reward_a", "reward_b", "cost"}
+    for key, values in expected.items():
+        assert callback._counts[key] == len(values)
+        assert callback._sums[key] / callback._counts[key] == pytest.approx(sum(values) / len(values), rel=1e-12)

@@ -98,6 +98,7 @@ class GaeSB3VecEnv(VecEnv):
         self.spec = venv.spec  # the env id for VecMonitor's file header
         self._actions: np.ndarray | None = None
         self._step_keys = venv.info_keys
+        self._info_keys = (*venv.info_keys, "TimeLimit.truncated")  # the keys of SB3's per-env step info
         if seed is not None:
             self.seed(seed)
 
@@ -130,12 +131,9 @@ class GaeSB3VecEnv(VecEnv):
             ]
         else:
             columns = [infos[key].tolist() for key in keys]
-        time_limit = (truncated & ~terminated).tolist()
-        info_list: list[dict[str, Any]] = []
-        for i, values in enumerate(zip(*columns, strict=True)):
-            info = dict(zip(keys, values, strict=True))
-            info["TimeLimit.truncated"] = time_limit[i]
-            info_list.append(info)
+        columns.append((truncated & ~terminated).tolist())
+        info_keys = self._info_keys
+        info_list: list[dict[str, Any]] = [dict(zip(info_keys, values, strict=True)) for values in zip(*columns, strict=True)]
         if len(done_rows):
             rows = done_rows.tolist()
             reset_infos = _info_list(infos, rows)

@@ -13,8 +13,10 @@ physics alone (``mj_step`` loop on one core; ``mujoco.rollout`` with 1 and 2 thr
 ``DummyVecEnv`` of single envs and of the batched adapter at each ``--n-envs``, and GAETRPO and TRPO training
 rates on the batched path (same network, batch and seed) beside GAETRPO on ``DummyVecEnv`` (the path before
 issue 14), at ``--n-steps`` (2048) and at the env's zoo recipe (``zoo_hyperparams/gae_trpo.yml``: for
-GaeHumanoid-v0 32 envs × 512 steps = 16 384 per iteration, what ``sb3-gae train`` runs; same network and
-seed, no VecNormalize), with the goal ratios at both batches:
+GaeHumanoid-v0 32 envs × 512 steps = 16 384 per iteration and the entry's ``curvature_sub_sampling_factor``,
+what ``sb3-gae train`` runs; same network and seed, no VecNormalize), with the goal ratios at both batches. A
+last row ("zoo") adds what ``sb3-gae train`` wraps around the recipe (VecNormalize of the observations and the
+entry's ``DashboardCallback``):
 
     git archive c5f2861 | tar -x -C /tmp/before && ln -s envs /tmp/before/gae_envs   # the code before issue 14
     python benchmarks/throughput.py --batched-report --envs GaeHumanoid-v0 --n-envs 8 32 64 --iterations 5 \
@@ -36,10 +38,11 @@ import gymnasium as gym
 import numpy as np
 import torch as th
 from stable_baselines3.common.env_util import make_vec_env
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor, VecNormalize
 from torch import nn
 
 import sb3_gae
+from sb3_gae.callbacks import DashboardCallback
 from sb3_gae.common.vec_env import GaeSB3VecEnv
 from sb3_gae.zoo import algo_class
 
@@ -122,13 +125,20 @@ def run(
     vec_env: str | None = None,
     batch: int | None = None,
     curvature: int | None = None,
+    zoo_stack: bool = False,
 ) -> dict[str, Any]:
     """
     Train ``algo`` for ``args.iterations`` timed iterations of ``batch`` transitions (default ``args.n_steps``),
     GAETRPO with ``curvature_sub_sampling_factor`` ``curvature`` (default ``args.curvature_sub_sampling``).
+    ``zoo_stack``: on the batched env, also what ``sb3-gae train`` adds for the robots' entries, VecNormalize of the
+    observations and the zoo's ``DashboardCallback`` (reported as vec env ``zoo``).
     """
     vec_env = vec_env or args.vec_env
     env = make_env(env_id, n_envs, args.seed, vec_env, args.nthread)
+    callback = None
+    if zoo_stack:
+        env = VecNormalize(env, norm_obs=True, norm_reward=False)
+        callback = DashboardCallback()
     n_steps = (batch or args.n_steps) // n_envs
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
     if algo.startswith("GAETRPO") and args.slow_collector:
@@ -138,7 +148,7 @@ def run(
         kwargs["curvature_sub_sampling_factor"] = curvature
     name, variant_kwargs = VARIANTS[algo]
     model = algo_class(name)("MlpPolicy", env, **kwargs, **variant_kwargs)
-    model.learn(n_steps * n_envs)  # warm-up iteration (not timed)
+    model.learn(n_steps * n_envs, callback=callback)  # warm-up iteration (not timed)
     totals = timed(model)
     total = n_steps * n_envs * args.iterations
     profiler = None
@@ -148,7 +158,7 @@ def run(
         profiler = Profiler(interval=0.001)
         profiler.start()
     start = time.perf_counter()
-    model.learn(total, reset_num_timesteps=False)
+    model.learn(total, reset_num_timesteps=False, callback=callback)
     wall = time.perf_counter() - start
     if profiler is not None:
         profiler.stop()
@@ -161,7 +171,7 @@ def run(
         "algo": algo,
         "env": env_id,
         "n_envs": n_envs,
-        "vec_env": vec_env,
+        "vec_env": "zoo" if zoo_stack else vec_env,
         "steps": total,
         "batch": n_steps * n_envs,
         "wall_s": wall,
@@ -270,11 +280,11 @@ def _print_training(title: str, rows: list[dict[str, Any]], one_core: float, bas
         )
 
 
-def _goal_line(where: str, rows: list[dict[str, Any]], before: float | None) -> dict[str, Any]:
-    """Issue 14's two goals for the best batched GAETRPO row of ``rows``; printed and returned."""
-    best = max((r for r in rows if r["algo"] == "GAETRPO" and r["vec_env"] == "batched"), key=lambda r: r["steps_per_s"])
+def _goal_line(where: str, rows: list[dict[str, Any]], before: float | None, vec_env: str = "batched") -> dict[str, Any]:
+    """Issue 14's two goals for the best GAETRPO row of ``rows`` on ``vec_env``; printed and returned."""
+    best = max((r for r in rows if r["algo"] == "GAETRPO" and r["vec_env"] == vec_env), key=lambda r: r["steps_per_s"])
     line = (
-        f"  goals {where}: best GAETRPO batched ({best['n_envs']} envs, batch {best['batch']}) {best['steps_per_s']:.0f} "
+        f"  goals {where}: best GAETRPO {vec_env} ({best['n_envs']} envs, batch {best['batch']}) {best['steps_per_s']:.0f} "
         f"steps/s = {best['fraction_of_one_core_physics']:.2f} of 1-core physics (target >= 0.5)"
     )
     goals = {"n_envs": best["n_envs"], "batch": best["batch"], "steps_per_s": best["steps_per_s"]}
@@ -317,6 +327,7 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
             run(algo, env_id, recipe_envs, args, vec_env="batched", batch=recipe_batch, curvature=recipe_k)
             for algo in ("GAETRPO", "TRPO")
         ]
+        recipe.append(run("GAETRPO", env_id, recipe_envs, args, "batched", recipe_batch, recipe_k, zoo_stack=True))
         baseline = training[0]["steps_per_s"]
         before = before_tree_rate(args.before_tree, env_id, baseline_n, args) if args.before_tree else None
         threads = f"{args.iterations} iterations, {args.threads} torch thread(s){label}"
@@ -343,6 +354,7 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
         goals = {
             f"batch {args.n_steps}": _goal_line(f"at batch {args.n_steps}", training, before),
             "zoo recipe": _goal_line(f"at the zoo recipe (batch {recipe_batch})", recipe, before),
+            "zoo stack": _goal_line("with sb3-gae train's stack", recipe, before, vec_env="zoo"),
         }
         report[env_id] = {
             "physics": physics,

@@ -16,7 +16,9 @@ issue 14), at ``--n-steps`` (2048) and at the env's zoo recipe (``zoo_hyperparam
 GaeHumanoid-v0 32 envs × 512 steps = 16 384 per iteration and the entry's ``curvature_sub_sampling_factor``,
 what ``sb3-gae train`` runs; same network and seed, no VecNormalize), with the goal ratios at both batches. A
 last row ("zoo") adds what ``sb3-gae train`` wraps around the recipe (VecNormalize of the observations and the
-entry's ``DashboardCallback``):
+entry's ``DashboardCallback``), and one more ("zoo+gait") the same from the committed gait model of
+``benchmarks/results/gait/<env id>/`` (its policy and normalization: the rate of most of a gait run, whose
+episodes last 1000 steps, where an untrained policy falls and resets every few dozen):
 
     git archive c5f2861 | tar -x -C /tmp/before && ln -s envs /tmp/before/gae_envs   # the code before issue 14
     python benchmarks/throughput.py --batched-report --envs GaeHumanoid-v0 --n-envs 8 32 64 --iterations 5 \
@@ -126,18 +128,24 @@ def run(
     batch: int | None = None,
     curvature: int | None = None,
     zoo_stack: bool = False,
+    gait_model: str | None = None,
 ) -> dict[str, Any]:
     """
     Train ``algo`` for ``args.iterations`` timed iterations of ``batch`` transitions (default ``args.n_steps``),
     GAETRPO with ``curvature_sub_sampling_factor`` ``curvature`` (default ``args.curvature_sub_sampling``).
     ``zoo_stack``: on the batched env, also what ``sb3-gae train`` adds for the robots' entries, VecNormalize of the
-    observations and the zoo's ``DashboardCallback`` (reported as vec env ``zoo``).
+    observations and the zoo's ``DashboardCallback`` (reported as vec env ``zoo``). ``gait_model``: with
+    ``zoo_stack``, start from this results folder's ``model.zip`` and ``vecnormalize.pkl`` (a learned gait:
+    1000-step episodes, few resets, as in most of a gait run; reported as vec env ``zoo+gait``).
     """
     vec_env = vec_env or args.vec_env
     env = make_env(env_id, n_envs, args.seed, vec_env, args.nthread)
     callback = None
     if zoo_stack:
-        env = VecNormalize(env, norm_obs=True, norm_reward=False)
+        if gait_model is None:
+            env = VecNormalize(env, norm_obs=True, norm_reward=False)
+        else:
+            env = VecNormalize.load(os.path.join(gait_model, "vecnormalize.pkl"), env)
         callback = DashboardCallback()
     n_steps = (batch or args.n_steps) // n_envs
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
@@ -147,7 +155,11 @@ def run(
     if algo.startswith("GAETRPO") and curvature > 1:
         kwargs["curvature_sub_sampling_factor"] = curvature
     name, variant_kwargs = VARIANTS[algo]
+    if gait_model is not None:
+        kwargs["policy_kwargs"] = {**kwargs["policy_kwargs"], "log_std_init": -0.5}  # the robots' entries
     model = algo_class(name)("MlpPolicy", env, **kwargs, **variant_kwargs)
+    if gait_model is not None:
+        model.set_parameters(os.path.join(gait_model, "model.zip"), exact_match=True)
     model.learn(n_steps * n_envs, callback=callback)  # warm-up iteration (not timed)
     totals = timed(model)
     total = n_steps * n_envs * args.iterations
@@ -171,7 +183,7 @@ def run(
         "algo": algo,
         "env": env_id,
         "n_envs": n_envs,
-        "vec_env": "zoo" if zoo_stack else vec_env,
+        "vec_env": ("zoo+gait" if gait_model else "zoo") if zoo_stack else vec_env,
         "steps": total,
         "batch": n_steps * n_envs,
         "wall_s": wall,
@@ -328,6 +340,11 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
             for algo in ("GAETRPO", "TRPO")
         ]
         recipe.append(run("GAETRPO", env_id, recipe_envs, args, "batched", recipe_batch, recipe_k, zoo_stack=True))
+        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
+        if os.path.exists(os.path.join(gait, "model.zip")):
+            recipe.append(
+                run("GAETRPO", env_id, recipe_envs, args, "batched", recipe_batch, recipe_k, zoo_stack=True, gait_model=gait)
+            )
         baseline = training[0]["steps_per_s"]
         before = before_tree_rate(args.before_tree, env_id, baseline_n, args) if args.before_tree else None
         threads = f"{args.iterations} iterations, {args.threads} torch thread(s){label}"
@@ -355,6 +372,11 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
             f"batch {args.n_steps}": _goal_line(f"at batch {args.n_steps}", training, before),
             "zoo recipe": _goal_line(f"at the zoo recipe (batch {recipe_batch})", recipe, before),
             "zoo stack": _goal_line("with sb3-gae train's stack", recipe, before, vec_env="zoo"),
+            **(
+                {"zoo stack, gait": _goal_line("from the gait model", recipe, before, vec_env="zoo+gait")}
+                if any(r["vec_env"] == "zoo+gait" for r in recipe)
+                else {}
+            ),
         }
         report[env_id] = {
             "physics": physics,

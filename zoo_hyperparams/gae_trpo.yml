@@ -56,6 +56,10 @@ GaeHumanoid-v0: &paper-robot
   gae_lambda: 0.98         # Paper Fig. 4: λ = 0.98 learned fastest and produced the best final policy
   normalize: "{'norm_obs': True, 'norm_reward': False}"   # sb3-gae (the paper mentions none)
   policy_kwargs: "dict(log_std_init=-0.5)"                # sb3-gae; merged into the paper's net
+  # sb3-gae (the paper is silent): the Fisher and Gauss-Newton products on every 5th state (3 277 of 16 384), as
+  # baselines' TRPO; gradients and line searches keep the whole batch. 1.4x the training rate of the full batch
+  # (docs/vector_envs.md, "Speed"); the gaits of 3 seeds with it: benchmarks/results/gait/README.md
+  curvature_sub_sampling_factor: 5
 
 GaeTARS-v0:
   <<: *paper-robot

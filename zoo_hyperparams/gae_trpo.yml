@@ -57,13 +57,15 @@ GaeHumanoid-v0: &paper-robot
   normalize: "{'norm_obs': True, 'norm_reward': False}"   # sb3-gae (the paper mentions none)
   policy_kwargs: "dict(log_std_init=-0.5)"                # sb3-gae; merged into the paper's net
   # sb3-gae (the paper is silent): the Fisher and Gauss-Newton products on every 5th state (3 277 of 16 384), as
-  # baselines' TRPO; gradients and line searches keep the whole batch. 1.4x the training rate of the full batch
-  # (docs/vector_envs.md, "Speed"); the gaits of 3 seeds with it: benchmarks/results/gait/README.md
+  # baselines' TRPO; gradients and line searches keep the whole batch. About 1.4x the training rate of the full
+  # batch (docs/vector_envs.md, "Speed"); all 3 seeds still meet the gait target at 1.5e7 steps
+  # (benchmarks/results/gait/README.md)
   curvature_sub_sampling_factor: 5
 
 GaeTARS-v0:
   <<: *paper-robot
   n_timesteps: !!float 3.5e7  # sb3-gae: seed 2 of 3 needs it (above)
+  curvature_sub_sampling_factor: 1  # sb3-gae: the full batch, what TARS's gaits were run with
   gae_lambda: 0.98         # Paper Fig. 5: λ = 0.98 fastest; λ = 1 reached a comparable final policy
 
 # === Gymnasium MuJoCo -v5 tasks (not in the paper; untuned) ===

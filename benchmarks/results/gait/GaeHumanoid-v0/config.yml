@@ -1,7 +1,8 @@
-# n_timesteps: started at the entry's 1e7 of the time, continued to 1.5e7 by `--resume -n 15000000` (command.txt)
 !!python/object/apply:collections.OrderedDict
 - - - callback
     - sb3_gae.callbacks.DashboardCallback
+  - - curvature_sub_sampling_factor
+    - 5
   - - gae_lambda
     - 0.98
   - - gamma

@@ -271,6 +271,15 @@ def test_throughput():
         f"rate and {full['steps_per_s'] / trpo['steps_per_s']:.2f}× sb3-contrib TRPO on the same path" in text
     )
     assert f"{spaced(k5['steps_per_s'])} steps/s, {k5['steps_per_s'] / physics_k5:.2f}" in text
+    # the rerun with the humanoid entry's own curvature sub-sample, bare and inside sb3-gae train's stack
+    report = json.loads((RESULTS / "throughput_batched_recipe.json").read_text(encoding="utf-8"))["batched_report"][humanoid]
+    rows = {r["vec_env"]: r for r in report["zoo_recipe"] if r["algo"] == "GAETRPO"}
+    one_core = report["physics"]["mj_step loop, 1 core"]
+    assert all(r["n_envs"] == 32 and r["batch"] == 16384 for r in rows.values())
+    bare, stack, gait = rows["batched"], rows["zoo"], rows["zoo+gait"]
+    assert f"{spaced(bare['steps_per_s'])} steps/s, {bare['steps_per_s'] / one_core:.2f} of that day's physics" in text
+    assert f"{spaced(stack['steps_per_s'])} ({stack['steps_per_s'] / one_core:.2f}) inside" in text
+    assert f"{spaced(gait['steps_per_s'])} ({gait['steps_per_s'] / one_core:.2f}) from the committed gait model" in text
 
 
 def test_critic_ablation():

@@ -65,7 +65,9 @@ GaeHumanoid-v0: &paper-robot
 GaeTARS-v0:
   <<: *paper-robot
   n_timesteps: !!float 3.5e7  # sb3-gae: seed 2 of 3 needs it (above)
-  curvature_sub_sampling_factor: 1  # sb3-gae: the full batch, what TARS's gaits were run with
+  # sb3-gae: the full batch, what TARS's gaits were run with; with 5, seeds 0 and 1 met the target only just
+  # (0.85 and 0.82 m/s against 1.38 and 1.68; benchmarks/results/gait/README.md)
+  curvature_sub_sampling_factor: 1
   gae_lambda: 0.98         # Paper Fig. 5: λ = 0.98 fastest; λ = 1 reached a comparable final policy
 
 # === Gymnasium MuJoCo -v5 tasks (not in the paper; untuned) ===

@@ -1,0 +1,27 @@
+!!python/object/apply:collections.OrderedDict
+- - - callback
+    - sb3_gae.callbacks.DashboardCallback
+  - - curvature_sub_sampling_factor
+    - 5
+  - - gae_lambda
+    - 0.98
+  - - gamma
+    - 0.99
+  - - n_envs
+    - 32
+  - - n_steps
+    - 512
+  - - n_timesteps
+    - 35000000.0
+  - - normalize
+    - '{''norm_obs'': True, ''norm_reward'': False}'
+  - - policy
+    - MlpPolicy
+  - - policy_kwargs
+    - dict(log_std_init=-0.5)
+  - - target_kl
+    - 0.01
+  - - vf_lambda
+    - 1.0
+  - - vf_target_kl
+    - 0.05

@@ -155,8 +155,6 @@ def run(
     if algo.startswith("GAETRPO") and curvature > 1:
         kwargs["curvature_sub_sampling_factor"] = curvature
     name, variant_kwargs = VARIANTS[algo]
-    if gait_model is not None:
-        kwargs["policy_kwargs"] = {**kwargs["policy_kwargs"], "log_std_init": -0.5}  # the robots' entries
     model = algo_class(name)("MlpPolicy", env, **kwargs, **variant_kwargs)
     if gait_model is not None:
         model.set_parameters(os.path.join(gait_model, "model.zip"), exact_match=True)

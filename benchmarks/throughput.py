@@ -23,6 +23,14 @@ episodes last 1000 steps, where an untrained policy falls and resets every few d
     git archive c5f2861 | tar -x -C /tmp/before && ln -s envs /tmp/before/gae_envs   # the code before issue 14
     python benchmarks/throughput.py --batched-report --envs GaeHumanoid-v0 --n-envs 8 32 64 --iterations 5 \
         --before-tree /tmp/before --json benchmarks/results/throughput_batched.json
+
+``--recipe-repeats R`` times the documented command itself, ``sb3-gae train --algo gae_trpo --env <id>`` (the
+zoo entry with every wrapper and callback it attaches, in a subprocess; its own ``curve.jsonl`` gives the rate
+over whole iterations), and the "zoo+gait" row, ``R`` times, each beside a one-core physics rate measured just
+before it, and prints the ratios and their median (this machine's speed drifts within minutes)::
+
+    OMP_NUM_THREADS=2 python benchmarks/throughput.py --envs GaeHumanoid-v0 --recipe-repeats 5 --threads 2 \
+        --json benchmarks/results/throughput_recipe_repeats.json
 """
 
 from __future__ import annotations
@@ -196,11 +204,11 @@ def run(
     }
 
 
-def physics_rates(env_id: str, n_worlds: int, steps: int) -> dict[str, float]:
+def physics_rates(env_id: str, n_worlds: int, steps: int, loop_only: bool = False) -> dict[str, float]:
     """
     Env steps per second of the physics alone (``frame_skip`` ``mj_step`` calls, zero control, no resets), from
     the env's reset states: a Python loop of ``mj_step`` on one ``MjData`` (one core: the issue's reference),
-    and ``mujoco.rollout`` of ``n_worlds`` worlds per call with 1 and 2 threads.
+    and ``mujoco.rollout`` of ``n_worlds`` worlds per call with 1 and 2 threads (``loop_only``: the loop alone).
     """
     import mujoco
     import mujoco.rollout
@@ -222,7 +230,7 @@ def physics_rates(env_id: str, n_worlds: int, steps: int) -> dict[str, float]:
             for _ in range(frame_skip):
                 mujoco.mj_step(model, data)
     rates["mj_step loop, 1 core"] = n_calls * n_worlds / (time.perf_counter() - start)
-    for nthread in (1, 2):
+    for nthread in () if loop_only else (1, 2):
         states = np.tile(start_state, (n_worlds, 1))
         control = np.zeros((n_worlds, frame_skip, model.nu))
         state_out = np.zeros((n_worlds, frame_skip, states.shape[1]))
@@ -387,7 +395,73 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
     return report
 
 
-def main(argv: list[str] | None = None) -> int:
+def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int) -> dict[str, Any]:
+    """
+    The rate of the documented command itself, ``sb3-gae train --algo gae_trpo --env <id>`` (the zoo entry, its
+    VecEnv stack and every callback it attaches), run in a subprocess for ``iterations + 1`` iterations: transitions
+    per second between the first and the last row of its ``curve.jsonl`` (whole iterations, collection and
+    ``train()``; the setup and the first collection are not counted).
+    """
+    import subprocess
+    import tempfile
+
+    n_envs, n_steps, _ = zoo_recipe(env_id)
+    batch = n_envs * n_steps
+    with tempfile.TemporaryDirectory() as folder:
+        command = [sys.executable, "-m", "sb3_gae", "train", "--algo", "gae_trpo", "--env", env_id, "-f", folder]
+        command += ["-n", str(batch * (iterations + 1)), "--seed", str(seed), "--num-threads", str(threads)]
+        command += ["--eval-freq", "-1"]
+        subprocess.run(command, check=True, capture_output=True)
+        (curve,) = [os.path.join(root, "curve.jsonl") for root, _, files in os.walk(folder) if "curve.jsonl" in files]
+        with open(curve) as handle:
+            rows = [json.loads(line) for line in handle if line.strip()]
+    first, last = rows[0], rows[-1]
+    steps = last["timesteps"] - first["timesteps"]
+    return {"iterations": len(rows) - 1, "steps": steps, "steps_per_s": steps / (last["wall_s"] - first["wall_s"])}
+
+
+def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
+    """
+    ``--recipe-repeats R``: issue 14's goal ratio at the documented default, ``R`` times, each training rate
+    beside a physics rate measured just before it (this machine's speed drifts by up to 1.7x within minutes,
+    so a ratio is only meaningful against the physics of its own minute). Per repeat: the one-core physics
+    rate (``mj_step`` loop), ``sb3-gae train`` itself (:func:`cli_train_rate`), and the zoo stack in-process
+    from the committed gait model ("zoo+gait", :func:`run`) where there is one.
+    """
+    report: dict[str, Any] = {}
+    label = f" [{args.label}]" if args.label else ""
+    for env_id in args.envs:
+        n_envs, n_steps, k = zoo_recipe(env_id)
+        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
+        has_gait = os.path.exists(os.path.join(gait, "model.zip"))
+        rows = []
+        recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
+        print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
+        print(f"  {'repeat':>6} {'physics':>8} {'sb3-gae train':>14} {'ratio':>6} {'zoo+gait':>9} {'ratio':>6}")
+        for repeat in range(args.recipe_repeats):
+            physics = physics_rates(env_id, n_envs, n_envs * n_steps, loop_only=True)["mj_step loop, 1 core"]
+            cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
+            row: dict[str, Any] = {"repeat": repeat, "physics_1core": physics, "sb3_gae_train": cli}
+            row["ratio_train"] = cli["steps_per_s"] / physics
+            line = f"  {repeat:6d} {physics:8.0f} {cli['steps_per_s']:14.0f} {row['ratio_train']:6.2f}"
+            if has_gait:
+                batch = n_envs * n_steps
+                zoo_gait = run("GAETRPO", env_id, n_envs, args, "batched", batch, k, zoo_stack=True, gait_model=gait)
+                row["zoo_gait"] = zoo_gait
+                row["ratio_gait"] = zoo_gait["steps_per_s"] / physics
+                line += f" {zoo_gait['steps_per_s']:9.0f} {row['ratio_gait']:6.2f}"
+            print(line)
+            rows.append(row)
+        summary = {"median_ratio_train": float(np.median([r["ratio_train"] for r in rows]))}
+        if has_gait:
+            summary["median_ratio_gait"] = float(np.median([r["ratio_gait"] for r in rows]))
+        medians = ", ".join(f"{key[13:]} {value:.2f}" for key, value in summary.items())
+        print(f"  median ratio to the one-core physics: {medians}")
+        report[env_id] = {"repeats": rows, **summary}
+    return report
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--envs", nargs="+", default=["Hopper-v5"])
     parser.add_argument("--n-envs", nargs="+", type=int, default=[1])
@@ -405,6 +479,12 @@ def main(argv: list[str] | None = None) -> int:
         help="--batched-report: also time GAETRPO with the code of this folder (git archive of the commit before "
         "issue 14, plus a gae_envs -> envs link), in a subprocess of the same run",
     )
+    parser.add_argument(
+        "--recipe-repeats",
+        type=int,
+        default=0,
+        help="time the zoo recipe's sb3-gae train (and the zoo+gait row) this many times, each beside its own physics rate",
+    )
     parser.add_argument("--label", default="", help="where the numbers come from (e.g. 'shared machine'), printed and saved")
     parser.add_argument("--slow-collector", action="store_true", help="GAETRPO with SB3's own collect_rollouts")
     parser.add_argument(
@@ -412,14 +492,20 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--profile", default=None, help="write a pyinstrument profile per run into this folder")
     parser.add_argument("--json", default=None, help="write the results here")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
     th.set_num_threads(args.threads)
 
     rows: list[dict[str, Any]] = []
     report: dict[str, Any] = {}
     if args.batched_report:
         report = batched_report(args)
-    for env_id in [] if args.batched_report else args.envs:
+    if args.recipe_repeats:
+        report = {**report, "recipe_repeats": recipe_repeats(args)}
+    for env_id in [] if args.batched_report or args.recipe_repeats else args.envs:
         for n_envs in args.n_envs:
             raw = raw_env_rate(env_id, n_envs, args.seed, args.vec_env, steps=args.n_steps * args.iterations)
             results = {algo: run(algo, env_id, n_envs, args) for algo in args.algos}

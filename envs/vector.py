@@ -8,12 +8,14 @@ their ``vector_entry_point``::
 One call of :meth:`GaeVectorEnv.step` hands the ``N`` physics states and actions to MuJoCo's own thread pool
 (a persistent :class:`mujoco.rollout.Rollout`, ``nthread`` threads, each with its own ``MjData``), which runs
 the ``frame_skip`` ``mj_step`` calls of every world and returns the final states and the sensor readings of
-every substep. Everything above the physics (observation, reward terms, termination) is computed for the
-whole batch at once by :func:`gae_envs.terms.compute_step`, the same function the single environment calls
-with a batch of one; resets use the single environment's own reset. So ``N`` single environments and one
-batch of ``N`` give identical trajectories from the same seeds and actions (``tests/test_vector_env.py``).
+every substep. Everything else a step does (the controls before the rollout; after it, the reward terms,
+termination, truncation, the new states and the info values) is one compiled loop over the worlds on each side
+of the rollout (``_controls``, ``_finish_step``, compiled by Numba), whose terms are
+``gae_envs.terms._world_terms``, the function the single environment's step calls for its one world; resets
+use the single environment's own reset. So ``N`` single environments and one batch of ``N`` give identical
+trajectories from the same seeds and actions (``tests/test_vector_env.py``).
 
-This module depends on gymnasium, mujoco and numpy only (the SB3 adapter is ``sb3_gae.common.vec_env``).
+This module depends on gymnasium, mujoco, numba and numpy only (the SB3 adapter is ``sb3_gae.common.vec_env``).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from typing import Any, ClassVar
 
 import mujoco
 import mujoco.rollout
+import numba
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -33,7 +36,7 @@ from . import MAX_EPISODE_STEPS
 from .base import GaeLocomotionEnv
 from .humanoid import GaeHumanoidEnv
 from .tars import GaeTARSEnv
-from .terms import StepTerms, compute_step
+from .terms import StepTerms, _world_terms
 
 __all__ = ["INFO_KEYS", "GaeHumanoidVectorEnv", "GaeTARSVectorEnv", "GaeVectorEnv", "available_cores"]
 
@@ -43,6 +46,91 @@ _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
 _TERM_KEYS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive", "x_velocity")
 #: every key of a step's info, in the single environment's order
 INFO_KEYS = (*_TERM_KEYS[:4], "cost", *_TERM_KEYS[4:], "x_position", "root_height", "unstable")
+#: the float keys of a step's info: the rows of the (8, N) block ``_finish_step`` fills
+_FLOAT_INFO_KEYS = INFO_KEYS[:-1]
+
+
+@numba.njit(cache=True, nogil=True)
+def _controls(action: NDArray[np.float64], control: NDArray[np.float64], max_value: float) -> None:  # pragma: no cover
+    """Every substep's control of every world: its action, or zeros for a row with an entry that is not finite or
+    beyond ``mjMAXVAL`` (compiled by Numba; tested through the step).
+
+    ``mj_step`` zeroes the whole ``ctrl`` of a single ``MjData`` with such an entry (warning BADCTRL); the rollout
+    would instead stop that world at its first warning. The terms flag the non-finite action themselves.
+    """
+    n_worlds, n_sub, nu = control.shape
+    for b in range(n_worlds):
+        good = True
+        for j in range(nu):
+            if not abs(action[b, j]) <= max_value:  # False for NaN
+                good = False
+        for k in range(n_sub):
+            for j in range(nu):
+                control[b, k, j] = action[b, j] if good else 0.0
+
+
+@numba.njit(cache=True, nogil=True)
+def _finish_step(
+    state_out: NDArray[np.float64],
+    rollout_sensordata: NDArray[np.float64],
+    state: NDArray[np.float64],
+    finite_state: NDArray[np.float64],
+    elapsed: NDArray[np.int64],
+    max_episode_steps: int,
+    control_dt: float,
+    half_timestep: float,
+    sensordata: NDArray[np.float64],
+    inputs: NDArray[np.float64],
+    flags: NDArray[np.bool_],
+    integers: NDArray[np.intp],
+    constants: NDArray[np.float64],
+    outputs: NDArray[np.float64],
+    rewards: NDArray[np.float64],
+    terminations: NDArray[np.bool_],
+    truncations: NDArray[np.bool_],
+    info: NDArray[np.float64],
+    info_unstable: NDArray[np.bool_],
+) -> None:  # pragma: no cover - compiled; its results are tested through the step
+    """Everything a batched step does after the rollout, world by world, in one compiled loop.
+
+    For world ``b``: its sensor readings and final ``[qpos, qvel]`` into the terms' record; whether MuJoCo reset
+    (or stopped) it during the step (its time is not the start time plus ``control_dt``; an automatic reset sets
+    it to 0, and a warning stops the world's rollout); the terms (``gae_envs.terms._world_terms``, the single
+    environment's own); the new state, the last finite ``[qpos, qvel]``, the episode step count, the reward, the
+    termination and the truncation (``max_episode_steps`` < 1: none); and the step's info values, the rows of
+    ``info`` in the order of ``_FLOAT_INFO_KEYS``, and ``info_unstable``.
+    """
+    n_worlds, n_sub, n_state = state_out.shape
+    n_sensors = rollout_sensordata.shape[2]
+    n_qv = finite_state.shape[1]
+    n_action = inputs.shape[1] - n_qv
+    for b in range(n_worlds):
+        for k in range(n_sub):
+            for j in range(n_sensors):
+                sensordata[b, k, j] = rollout_sensordata[b, k, j]
+        final = state_out[b, n_sub - 1]
+        for j in range(n_qv):
+            inputs[b, n_action + j] = final[1 + j]
+        flags[b, 0] = abs(final[0] - (state[b, 0] + control_dt)) > half_timestep
+        _world_terms(b, sensordata, inputs, flags, integers, constants, outputs)
+        unstable = flags[b, 1]
+        for j in range(n_state):
+            state[b, j] = final[j]
+        if not unstable:
+            for j in range(n_qv):
+                finite_state[b, j] = final[1 + j]
+        elapsed[b] += 1
+        reward = outputs[b, 5]
+        rewards[b] = reward
+        terminations[b] = flags[b, 2]
+        truncations[b] = max_episode_steps > 0 and elapsed[b] >= max_episode_steps
+        for j in range(4):  # reward_forward, reward_ctrl, reward_impact, reward_alive
+            info[j, b] = outputs[b, j]
+        info[4, b] = -reward  # cost
+        info[5, b] = outputs[b, 4]  # x_velocity
+        info[6, b] = finite_state[b, 0]  # x_position
+        info[7, b] = finite_state[b, 2]  # root_height
+        info_unstable[b] = unstable
 
 
 def available_cores() -> int:
@@ -139,6 +227,7 @@ class GaeVectorEnv(VectorEnv):
         self.frame_skip = int(self.template.frame_skip)
         self._nq, self._nv, self._nu = model.nq, model.nv, model.nu
         self._timestep = float(model.opt.timestep)
+        self._control_dt = self.frame_skip * self._timestep  # the time one step advances a stable world
         # the pool: nthread MjData (one per thread); nthread 1 runs on the calling thread (no pool)
         self._rollout = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
         self._data = [mujoco.MjData(model) for _ in range(self.nthread)]
@@ -160,8 +249,8 @@ class GaeVectorEnv(VectorEnv):
         self._sensordata = np.zeros((n, k, model.nsensordata))
         self._finite_state = np.zeros((n, self._nq + self._nv))  # the last finite [qpos, qvel] of each world
         self._obs = self._finite_state[:, self.template.observation_start :]  # the observations: a view of it
-        self._terms = StepTerms(n, k, self.template.layout)  # compute_step's inputs and outputs
-        self._action = self._terms.action  # the actions are written straight into compute_step's record
+        self._terms = StepTerms(n, k, self.template.layout)  # the terms' inputs and outputs
+        self._action = self._terms.action  # the actions are written straight into the terms' record
         self._elapsed = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
         self._rewards = np.zeros(n)
@@ -234,16 +323,9 @@ class GaeVectorEnv(VectorEnv):
         np.copyto(self._action, actions, casting="unsafe")
         return self._action
 
-    def _physics(self, action: NDArray[np.float64]) -> NDArray[np.bool_]:
-        """Step every world ``frame_skip`` times; return which worlds MuJoCo reset (or stopped) during the step."""
-        # the same control on every substep. A row with a bad entry (non-finite or beyond mjMAXVAL) is zeroed, as
-        # mj_step zeroes the whole ctrl of a single MjData (warning BADCTRL): the rollout would instead stop that
-        # world at its first warning. compute_step flags the non-finite action itself.
-        self._control[:] = action[:, None, :]
-        bad = ~(np.abs(action) <= mujoco.mjMAXVAL).all(axis=1)
-        if bad.any():
-            self._control[bad] = 0.0
-        expected_time = self._state[:, 0] + self.frame_skip * self._timestep
+    def _physics(self, action: NDArray[np.float64]) -> None:
+        """Step every world ``frame_skip`` times with its action (``_controls``) on MuJoCo's pool."""
+        _controls(action, self._control, mujoco.mjMAXVAL)
         self._rollout.rollout(
             self._models,
             self._data,
@@ -256,10 +338,6 @@ class GaeVectorEnv(VectorEnv):
             sensordata=self._sensordata,
             chunk_size=self._chunk_size,
         )
-        final = self._state_out[:, -1]
-        # MuJoCo's automatic reset (bad qpos/qvel/qacc) sets time to 0, and any warning stops the world's rollout
-        reset_by_mujoco: NDArray[np.bool_] = np.abs(final[:, 0] - expected_time) > 0.5 * self._timestep
-        return reset_by_mujoco
 
     def step(
         self, actions: Any
@@ -276,24 +354,34 @@ class GaeVectorEnv(VectorEnv):
                 f"autoreset_mode DISABLED: worlds {np.flatnonzero(self._autoreset).tolist()} ended their episode; "
                 "reset them with reset(options={'reset_mask': mask}) before stepping"
             )
-        reset_by_mujoco = self._physics(action)
-        final = self._state_out[:, -1]
+        self._physics(action)
         terms = self._terms
-        np.copyto(terms.sensordata, self._sensordata)
-        np.copyto(terms.state, final[:, 1 : 1 + self._nq + self._nv])
-        np.copyto(terms.caller_unstable, reset_by_mujoco)
-        compute_step(self.template.coefs, terms)
-        stable = ~terms.unstable
-        self._state[:] = final
-        self._finite_state[stable] = final[stable, 1 : 1 + self._nq + self._nv]
-        self._elapsed += 1
-        np.copyto(self._rewards, terms.reward)
-        np.copyto(self._terminations, terms.terminated)
-        if self.max_episode_steps is None:
-            self._truncations[:] = False
-        else:
-            np.greater_equal(self._elapsed, self.max_episode_steps, out=self._truncations)
-        infos = self._step_infos(terms)
+        if terms._coefs is not self.template.coefs:
+            terms.set_coefficients(self.template.coefs)
+        info = np.empty((len(_FLOAT_INFO_KEYS), self.num_envs))  # this step's info arrays: rows of one allocation
+        unstable = np.empty(self.num_envs, dtype=bool)
+        _finish_step(
+            self._state_out,
+            self._sensordata,
+            self._state,
+            self._finite_state,
+            self._elapsed,
+            0 if self.max_episode_steps is None else self.max_episode_steps,
+            self._control_dt,
+            0.5 * self._timestep,
+            terms.sensordata,
+            terms._inputs,
+            terms._flags,
+            terms._integers,
+            terms._constants,
+            terms.outputs,
+            self._rewards,
+            self._terminations,
+            self._truncations,
+            info,
+            unstable,
+        )
+        infos = self._step_infos(info, unstable)
 
         if to_reset is not None and to_reset.any():
             self._next_step_resets(to_reset, infos)
@@ -304,17 +392,13 @@ class GaeVectorEnv(VectorEnv):
             _drop_empty(infos)
         return self._obs.copy(), self._rewards.copy(), self._terminations.copy(), self._truncations.copy(), infos
 
-    def _step_infos(self, terms: StepTerms) -> dict[str, Any]:
+    def _step_infos(self, info: NDArray[np.float64], unstable: NDArray[np.bool_]) -> dict[str, Any]:
         """The single environment's step ``info`` for every world, batched (every mask True)."""
-        values: dict[str, Any] = {key: getattr(terms, key).copy() for key in _TERM_KEYS}
-        values["cost"] = -terms.reward
-        values["x_position"] = self._finite_state[:, 0].copy()
-        values["root_height"] = self._finite_state[:, 2].copy()
-        values["unstable"] = terms.unstable.copy()
         masks = np.ones((len(INFO_KEYS), self.num_envs), dtype=bool)  # one allocation, one row per key
         infos: dict[str, Any] = {}
-        for key, mask in zip(INFO_KEYS, masks, strict=True):
-            infos[key], infos[f"_{key}"] = values[key], mask
+        for key, values, mask in zip(_FLOAT_INFO_KEYS, info, masks, strict=False):
+            infos[key], infos[f"_{key}"] = values, mask
+        infos["unstable"], infos["_unstable"] = unstable, masks[-1]
         return infos
 
     def _next_step_resets(self, to_reset: NDArray[np.bool_], infos: dict[str, Any]) -> None:

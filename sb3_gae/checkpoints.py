@@ -156,13 +156,15 @@ class CurveCallback(BaseCallback):
         self.terms: dict[str, list[float]] = {}
 
     def _on_step(self) -> bool:
-        for info in self.locals["infos"]:
-            if "episode" in info:
-                self.returns.append(float(info["episode"]["r"]))
-                self.lengths.append(int(info["episode"]["l"]))
-            for key in ("x_velocity", "cost"):
-                if key in info:
-                    self.terms.setdefault(key, []).append(float(info[key]))
+        infos = self.locals["infos"]
+        # one column per key, all environments at once (a per-entry loop costs several µs per transition)
+        for episode in [info["episode"] for info in infos if "episode" in info]:
+            self.returns.append(float(episode["r"]))
+            self.lengths.append(int(episode["l"]))
+        for key in ("x_velocity", "cost"):
+            column = [info[key] for info in infos if key in info]
+            if column:
+                self.terms.setdefault(key, []).extend(map(float, column))
         return True
 
     def _on_rollout_end(self) -> None:

@@ -11,7 +11,8 @@ on one step's infos beside the per-entry loop it replaced, and the policy's per-
     OMP_NUM_THREADS=2 python benchmarks/zoo_step_breakdown.py --n-envs 32 64 \
         --json benchmarks/results/zoo_step_breakdown.json
 
-Each layer's time includes the layers inside it. Random actions (uniform in ±0.4) make some worlds fall
+Each layer's time includes the layers inside it. The batched env's step is also split in place, in the same
+calls: the time inside its own ``mujoco.rollout`` calls and the rest. Random actions (uniform in ±0.4) make some worlds fall
 and reset during the timed calls, as in training.
 """
 
@@ -73,6 +74,22 @@ def breakdown(env_id: str, n_envs: int, reps: int, seed: int) -> dict[str, float
     rows: dict[str, float] = {}
     rows["mujoco.rollout (physics)"] = timed(lambda i: batch._physics(batch._check_actions(action(i))), reps)
     rows["GaeVectorEnv.step"] = timed(lambda i: batch.step(action(i)), reps)
+    # the same calls split in place: the time inside their own rollout calls (the worlds' evolving states, as in
+    # training; the row above steps one start state again and again) and the rest of the step
+    inside = {"s": 0.0}
+    pool_rollout = batch._rollout.rollout
+
+    def rollout_timed(*arguments: Any, **keywords: Any) -> None:
+        start = time.perf_counter()
+        pool_rollout(*arguments, **keywords)
+        inside["s"] += time.perf_counter() - start
+
+    batch._rollout.rollout = rollout_timed  # type: ignore[method-assign]
+    step_us = timed(lambda i: batch.step(action(i)), reps)
+    rollout_us = inside["s"] / (reps + 20) * 1e6  # timed() also makes 20 untimed calls
+    batch._rollout.rollout = pool_rollout  # type: ignore[method-assign]
+    rows["  of which its rollout calls"] = rollout_us
+    rows["  of which the rest (terms, infos, resets)"] = step_us - rollout_us
     rows["+ GaeSB3VecEnv (SB3 adapter)"] = timed(lambda i: adapter.step(action(i)), reps)
     rows["+ VecMonitor"] = timed(lambda i: monitor.step(action(i)), reps)
     rows["+ VecNormalize (sb3-gae train's stack)"] = timed(lambda i: normalize.step(action(i)), reps)

@@ -24,10 +24,12 @@ episodes last 1000 steps, where an untrained policy falls and resets every few d
     python benchmarks/throughput.py --batched-report --envs GaeHumanoid-v0 --n-envs 8 32 64 --iterations 5 \
         --before-tree /tmp/before --json benchmarks/results/throughput_batched.json
 
-``--recipe-repeats R`` times the documented command itself, ``sb3-gae train --algo gae_trpo --env <id>`` (the
-zoo entry with every wrapper and callback it attaches, in a subprocess; its own ``curve.jsonl`` gives the rate
-over whole iterations), and the "zoo+gait" row, ``R`` times, each beside a one-core physics rate measured just
-before it, and prints the ratios and their median (this machine's speed drifts within minutes)::
+``--recipe-repeats R`` (in ``recipe_rates.py``, beside this file) times the documented command itself,
+``sb3-gae train --algo gae_trpo --env <id>`` (the zoo entry with every wrapper and callback it attaches, in a
+subprocess; its own ``curve.jsonl`` gives the rate over whole iterations), and the "zoo+gait" row, ``R`` times,
+each beside a one-core physics rate measured just before it, and prints the ratios and their median (this
+machine's speed drifts within minutes). ``--nthread-ab K`` trains the zoo recipe with the batched env's MuJoCo on
+the calling thread and on every core, alternating iteration by iteration, ``K`` pairs::
 
     OMP_NUM_THREADS=2 python benchmarks/throughput.py --envs GaeHumanoid-v0 --recipe-repeats 5 --threads 2 \
         --json benchmarks/results/throughput_recipe_repeats.json
@@ -104,6 +106,8 @@ def timed(model: Any) -> dict[str, float]:
 
 def make_env(env_id: str, n_envs: int, seed: int, vec_env: str, nthread: int | None = None) -> Any:
     if vec_env == "batched":
+        if nthread is None:  # the adapter's default
+            return VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=seed))
         return VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=seed, nthread=nthread))
     cls = SubprocVecEnv if vec_env == "subproc" else None
     kwargs: dict[str, Any] = {"vec_env_cls": cls} if cls else {}
@@ -395,72 +399,6 @@ def batched_report(args: argparse.Namespace) -> dict[str, Any]:
     return report
 
 
-def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int) -> dict[str, Any]:
-    """
-    The rate of the documented command itself, ``sb3-gae train --algo gae_trpo --env <id>`` (the zoo entry, its
-    VecEnv stack and every callback it attaches), run in a subprocess for ``iterations + 1`` iterations: transitions
-    per second between the first and the last row of its ``curve.jsonl`` (whole iterations, collection and
-    ``train()``; the setup and the first collection are not counted).
-    """
-    import subprocess
-    import tempfile
-
-    n_envs, n_steps, _ = zoo_recipe(env_id)
-    batch = n_envs * n_steps
-    with tempfile.TemporaryDirectory() as folder:
-        command = [sys.executable, "-m", "sb3_gae", "train", "--algo", "gae_trpo", "--env", env_id, "-f", folder]
-        command += ["-n", str(batch * (iterations + 1)), "--seed", str(seed), "--num-threads", str(threads)]
-        command += ["--eval-freq", "-1"]
-        subprocess.run(command, check=True, capture_output=True)
-        (curve,) = [os.path.join(root, "curve.jsonl") for root, _, files in os.walk(folder) if "curve.jsonl" in files]
-        with open(curve) as handle:
-            rows = [json.loads(line) for line in handle if line.strip()]
-    first, last = rows[0], rows[-1]
-    steps = last["timesteps"] - first["timesteps"]
-    return {"iterations": len(rows) - 1, "steps": steps, "steps_per_s": steps / (last["wall_s"] - first["wall_s"])}
-
-
-def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
-    """
-    ``--recipe-repeats R``: issue 14's goal ratio at the documented default, ``R`` times, each training rate
-    beside a physics rate measured just before it (this machine's speed drifts by up to 1.7x within minutes,
-    so a ratio is only meaningful against the physics of its own minute). Per repeat: the one-core physics
-    rate (``mj_step`` loop), ``sb3-gae train`` itself (:func:`cli_train_rate`), and the zoo stack in-process
-    from the committed gait model ("zoo+gait", :func:`run`) where there is one.
-    """
-    report: dict[str, Any] = {}
-    label = f" [{args.label}]" if args.label else ""
-    for env_id in args.envs:
-        n_envs, n_steps, k = zoo_recipe(env_id)
-        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
-        has_gait = os.path.exists(os.path.join(gait, "model.zip"))
-        rows = []
-        recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
-        print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
-        print(f"  {'repeat':>6} {'physics':>8} {'sb3-gae train':>14} {'ratio':>6} {'zoo+gait':>9} {'ratio':>6}")
-        for repeat in range(args.recipe_repeats):
-            physics = physics_rates(env_id, n_envs, n_envs * n_steps, loop_only=True)["mj_step loop, 1 core"]
-            cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
-            row: dict[str, Any] = {"repeat": repeat, "physics_1core": physics, "sb3_gae_train": cli}
-            row["ratio_train"] = cli["steps_per_s"] / physics
-            line = f"  {repeat:6d} {physics:8.0f} {cli['steps_per_s']:14.0f} {row['ratio_train']:6.2f}"
-            if has_gait:
-                batch = n_envs * n_steps
-                zoo_gait = run("GAETRPO", env_id, n_envs, args, "batched", batch, k, zoo_stack=True, gait_model=gait)
-                row["zoo_gait"] = zoo_gait
-                row["ratio_gait"] = zoo_gait["steps_per_s"] / physics
-                line += f" {zoo_gait['steps_per_s']:9.0f} {row['ratio_gait']:6.2f}"
-            print(line)
-            rows.append(row)
-        summary = {"median_ratio_train": float(np.median([r["ratio_train"] for r in rows]))}
-        if has_gait:
-            summary["median_ratio_gait"] = float(np.median([r["ratio_gait"] for r in rows]))
-        medians = ", ".join(f"{key[13:]} {value:.2f}" for key, value in summary.items())
-        print(f"  median ratio to the one-core physics: {medians}")
-        report[env_id] = {"repeats": rows, **summary}
-    return report
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--envs", nargs="+", default=["Hopper-v5"])
@@ -471,7 +409,15 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--vec-env", choices=["dummy", "subproc", "batched"], default="dummy")
-    parser.add_argument("--nthread", type=int, default=None, help="MuJoCo threads of --vec-env batched (default: cores)")
+    parser.add_argument(
+        "--nthread", type=int, default=None, help="MuJoCo threads of --vec-env batched (default: GaeSB3VecEnv's, 1)"
+    )
+    parser.add_argument(
+        "--nthread-ab",
+        type=int,
+        default=0,
+        help="the zoo recipe with MuJoCo on 1 and on every core, alternating iteration by iteration, this many pairs",
+    )
     parser.add_argument("--batched-report", action="store_true", help="issue 14's side-by-side table (see above)")
     parser.add_argument(
         "--before-tree",
@@ -503,9 +449,14 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {}
     if args.batched_report:
         report = batched_report(args)
-    if args.recipe_repeats:
-        report = {**report, "recipe_repeats": recipe_repeats(args)}
-    for env_id in [] if args.batched_report or args.recipe_repeats else args.envs:
+    if args.recipe_repeats or args.nthread_ab:
+        import recipe_rates  # beside this file: the two modes that time the zoo recipe repeatedly
+
+        if args.recipe_repeats:
+            report = {**report, "recipe_repeats": recipe_rates.recipe_repeats(args)}
+        if args.nthread_ab:
+            report = {**report, "nthread_ab": recipe_rates.nthread_ab(args)}
+    for env_id in [] if args.batched_report or args.recipe_repeats or args.nthread_ab else args.envs:
         for n_envs in args.n_envs:
             raw = raw_env_rate(env_id, n_envs, args.seed, args.vec_env, steps=args.n_steps * args.iterations)
             results = {algo: run(algo, env_id, n_envs, args) for algo in args.algos}

@@ -62,7 +62,11 @@ class GaeSB3VecEnv(VecEnv):
     :param n_envs: number of worlds
     :param seed: seed of the first ``reset`` (world ``i`` gets ``seed + i``), as ``make_vec_env``'s ``seed``;
         None: random
-    :param nthread: MuJoCo threads (default: the cores available, see :class:`gae_envs.vector.GaeVectorEnv`)
+    :param nthread: MuJoCo threads (default 1: every world on the calling thread; None: the cores available, as
+        :class:`gae_envs.vector.GaeVectorEnv`). In training, torch's OpenMP threads share the cores with MuJoCo's
+        pool and spin between its calls: on the 2-core machine, iteration by iteration in one process, GAETRPO's
+        zoo recipe trained 1.14–1.23x as fast with one MuJoCo thread as with two (4 runs, 34 of 35 pairs) (``benchmarks/throughput.py
+        --nthread-ab``, docs/vector_envs.md, "Speed")
     :param max_episode_steps: time limit (None: the registered 1000 steps)
     :param env_kwargs: keyword arguments of the single environment (reward coefficients, ``render_mode``, ...)
     """
@@ -72,7 +76,7 @@ class GaeSB3VecEnv(VecEnv):
         env_id: str = "GaeHumanoid-v0",
         n_envs: int = 1,
         seed: int | None = None,
-        nthread: int | None = None,
+        nthread: int | None = 1,
         max_episode_steps: int | None = None,
         env_kwargs: dict[str, Any] | None = None,
     ) -> None:

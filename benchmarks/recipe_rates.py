@@ -1,0 +1,166 @@
+"""
+The two modes of ``benchmarks/throughput.py`` that time GAETRPO's zoo recipe repeatedly (run them through it):
+
+- ``--recipe-repeats R`` (:func:`recipe_repeats`): the documented command itself, ``sb3-gae train``, beside a
+  one-core physics rate measured just before it, ``R`` times;
+- ``--nthread-ab K`` (:func:`nthread_ab`): the zoo stack with the batched env's MuJoCo on the calling thread and
+  on a pool of every core, alternating iteration by iteration in one process, ``K`` pairs.
+
+They reuse ``throughput.py``'s helpers (the zoo recipe, its ``run`` and its physics rates).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+from throughput import NETWORK, physics_rates, run, zoo_recipe
+
+from sb3_gae.callbacks import DashboardCallback
+from sb3_gae.common.vec_env import GaeSB3VecEnv
+from sb3_gae.zoo import algo_class
+
+
+def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int) -> dict[str, Any]:
+    """
+    The rate of the documented command itself, ``sb3-gae train --algo gae_trpo --env <id>`` (the zoo entry, its
+    VecEnv stack and every callback it attaches), run in a subprocess for ``iterations + 1`` iterations: transitions
+    per second between the first and the last row of its ``curve.jsonl`` (whole iterations, collection and
+    ``train()``; the setup and the first collection are not counted).
+    """
+    import subprocess
+    import tempfile
+
+    n_envs, n_steps, _ = zoo_recipe(env_id)
+    batch = n_envs * n_steps
+    with tempfile.TemporaryDirectory() as folder:
+        command = [sys.executable, "-m", "sb3_gae", "train", "--algo", "gae_trpo", "--env", env_id, "-f", folder]
+        command += ["-n", str(batch * (iterations + 1)), "--seed", str(seed), "--num-threads", str(threads)]
+        command += ["--eval-freq", "-1"]
+        subprocess.run(command, check=True, capture_output=True)
+        (curve,) = [os.path.join(root, "curve.jsonl") for root, _, files in os.walk(folder) if "curve.jsonl" in files]
+        with open(curve) as handle:
+            rows = [json.loads(line) for line in handle if line.strip()]
+    first, last = rows[0], rows[-1]
+    steps = last["timesteps"] - first["timesteps"]
+    return {"iterations": len(rows) - 1, "steps": steps, "steps_per_s": steps / (last["wall_s"] - first["wall_s"])}
+
+
+def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
+    """
+    ``--recipe-repeats R``: issue 14's goal ratio at the documented default, ``R`` times, each training rate
+    beside a physics rate measured just before it (this machine's speed drifts by up to 1.7x within minutes,
+    so a ratio is only meaningful against the physics of its own minute). Per repeat: the one-core physics
+    rate (``mj_step`` loop), ``sb3-gae train`` itself (:func:`cli_train_rate`), and the zoo stack in-process
+    from the committed gait model ("zoo+gait", :func:`run`) where there is one.
+    """
+    report: dict[str, Any] = {}
+    label = f" [{args.label}]" if args.label else ""
+    for env_id in args.envs:
+        n_envs, n_steps, k = zoo_recipe(env_id)
+        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
+        has_gait = os.path.exists(os.path.join(gait, "model.zip"))
+        rows = []
+        recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
+        print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
+        print(f"  {'repeat':>6} {'physics':>8} {'sb3-gae train':>14} {'ratio':>6} {'zoo+gait':>9} {'ratio':>6}")
+        for repeat in range(args.recipe_repeats):
+            physics = physics_rates(env_id, n_envs, n_envs * n_steps, loop_only=True)["mj_step loop, 1 core"]
+            cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
+            row: dict[str, Any] = {"repeat": repeat, "physics_1core": physics, "sb3_gae_train": cli}
+            row["ratio_train"] = cli["steps_per_s"] / physics
+            line = f"  {repeat:6d} {physics:8.0f} {cli['steps_per_s']:14.0f} {row['ratio_train']:6.2f}"
+            if has_gait:
+                batch = n_envs * n_steps
+                zoo_gait = run("GAETRPO", env_id, n_envs, args, "batched", batch, k, zoo_stack=True, gait_model=gait)
+                row["zoo_gait"] = zoo_gait
+                row["ratio_gait"] = zoo_gait["steps_per_s"] / physics
+                line += f" {zoo_gait['steps_per_s']:9.0f} {row['ratio_gait']:6.2f}"
+            print(line)
+            rows.append(row)
+        summary = {"median_ratio_train": float(np.median([r["ratio_train"] for r in rows]))}
+        if has_gait:
+            summary["median_ratio_gait"] = float(np.median([r["ratio_gait"] for r in rows]))
+        medians = ", ".join(f"{key[13:]} {value:.2f}" for key, value in summary.items())
+        print(f"  median ratio to the one-core physics: {medians}")
+        report[env_id] = {"repeats": rows, **summary}
+    return report
+
+
+def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
+    """
+    ``--nthread-ab K``: GAETRPO's zoo recipe inside the zoo stack (VecNormalize, ``DashboardCallback``), from
+    scratch and from the committed gait model, with the batched env's MuJoCo on the calling thread (``nthread``
+    1) and on a pool of every core, alternating iteration by iteration in one process (``K`` pairs; this
+    machine's speed drifts within minutes, so only pairs compare). The pool is swapped in place between
+    iterations; the worlds' states, the model and the statistics carry over.
+    """
+    import mujoco
+    import mujoco.rollout
+
+    from gae_envs.vector import available_cores
+
+    report: dict[str, Any] = {}
+    label = f" [{args.label}]" if args.label else ""
+    for env_id in args.envs:
+        n_envs, n_steps, k = zoo_recipe(env_id)
+        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
+        starts = ["scratch", *(["gait model"] if os.path.exists(os.path.join(gait, "model.zip")) else [])]
+        cores = available_cores()
+        for start in starts:
+            adapter = GaeSB3VecEnv(env_id, n_envs=n_envs, seed=args.seed, nthread=1)
+            monitor = VecMonitor(adapter)
+            if start == "scratch":
+                env = VecNormalize(monitor, norm_obs=True, norm_reward=False)
+            else:
+                env = VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor)
+            kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
+            kwargs["curvature_sub_sampling_factor"] = k
+            model = algo_class("gae_trpo")("MlpPolicy", env, **kwargs)
+            if start != "scratch":
+                model.set_parameters(os.path.join(gait, "model.zip"), exact_match=True)
+            batch, callback = adapter.vector_env, DashboardCallback()
+            pools = {
+                1: (batch._rollout, batch._data, batch._chunk_size),
+                cores: (
+                    mujoco.rollout.Rollout(nthread=cores),
+                    [mujoco.MjData(batch.model) for _ in range(cores)],
+                    max(1, n_envs // (10 * cores)),  # as GaeVectorEnv chooses it
+                ),
+            }
+            model.learn(n_envs * n_steps, callback=callback)  # warm-up iteration (not timed)
+            times: dict[int, list[float]] = {1: [], cores: []}
+            for iteration in range(2 * args.nthread_ab):
+                nthread = (1, cores)[iteration % 2]
+                batch._rollout, batch._data, batch._chunk_size = pools[nthread]
+                batch.nthread = nthread
+                start_time = time.perf_counter()
+                model.learn(n_envs * n_steps, reset_num_timesteps=False, callback=callback)
+                times[nthread].append(time.perf_counter() - start_time)
+            pools[cores][0].close()
+            env.close()
+            ratios = [one / pool for one, pool in zip(times[1], times[cores], strict=True)]
+            rates = {n: [n_envs * n_steps / t for t in ts] for n, ts in times.items()}
+            row = {
+                "start": start,
+                "nthread": [1, cores],
+                "steps_per_s": {str(n): r for n, r in rates.items()},
+                "time_ratio_1_over_pool": ratios,
+                "median_time_ratio": float(np.median(ratios)),
+                "pairs_faster_with_1": int(sum(r < 1 for r in ratios)),
+            }
+            print(f"\n{env_id}, zoo recipe from {start}, MuJoCo nthread 1 against {cores}, {args.nthread_ab} pairs{label}")
+            for n, r in rates.items():
+                print(f"  nthread {n}: steps/s {[round(x) for x in r]} median {np.median(r):.0f}")
+            print(
+                f"  time per iteration, nthread 1 / {cores}: median {row['median_time_ratio']:.3f}, "
+                f"{row['pairs_faster_with_1']} of {len(ratios)} pairs faster with 1"
+            )
+            report[f"{env_id}, {start}"] = row
+    return report

@@ -65,8 +65,8 @@ class GaeSB3VecEnv(VecEnv):
     :param nthread: MuJoCo threads (default 1: every world on the calling thread; None: the cores available, as
         :class:`gae_envs.vector.GaeVectorEnv`). In training, torch's OpenMP threads share the cores with MuJoCo's
         pool and spin between its calls: on the 2-core machine, iteration by iteration in one process, GAETRPO's
-        zoo recipe trained 1.14–1.23x as fast with one MuJoCo thread as with two (4 runs, 34 of 35 pairs) (``benchmarks/throughput.py
-        --nthread-ab``, docs/vector_envs.md, "Speed")
+        zoo recipe trained 1.14–1.23x as fast with one MuJoCo thread as with two (4 runs, 43 of 44 pairs;
+        ``benchmarks/throughput.py --nthread-ab``, docs/vector_envs.md, "Speed")
     :param max_episode_steps: time limit (None: the registered 1000 steps)
     :param env_kwargs: keyword arguments of the single environment (reward coefficients, ``render_mode``, ...)
     """

@@ -101,9 +101,6 @@ def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
     machine's speed drifts within minutes, so only pairs compare). The pool is swapped in place between
     iterations; the worlds' states, the model and the statistics carry over.
     """
-    import mujoco
-    import mujoco.rollout
-
     from gae_envs.vector import available_cores
 
     report: dict[str, Any] = {}
@@ -126,13 +123,11 @@ def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
             if start != "scratch":
                 model.set_parameters(os.path.join(gait, "model.zip"), exact_match=True)
             batch, callback = adapter.vector_env, DashboardCallback()
+            # the pool of a batch built with every core (its thread pool, per-thread MjData and chunk size)
+            pooled = GaeSB3VecEnv(env_id, n_envs=n_envs, nthread=cores).vector_env
             pools = {
                 1: (batch._rollout, batch._data, batch._chunk_size),
-                cores: (
-                    mujoco.rollout.Rollout(nthread=cores),
-                    [mujoco.MjData(batch.model) for _ in range(cores)],
-                    max(1, n_envs // (10 * cores)),  # as GaeVectorEnv chooses it
-                ),
+                cores: (pooled._rollout, pooled._data, pooled._chunk_size),
             }
             model.learn(n_envs * n_steps, callback=callback)  # warm-up iteration (not timed)
             times: dict[int, list[float]] = {1: [], cores: []}
@@ -143,7 +138,8 @@ def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
                 start_time = time.perf_counter()
                 model.learn(n_envs * n_steps, reset_num_timesteps=False, callback=callback)
                 times[nthread].append(time.perf_counter() - start_time)
-            pools[cores][0].close()
+            batch._rollout, batch._data, batch._chunk_size = pools[1]
+            pooled.close()
             env.close()
             ratios = [one / pool for one, pool in zip(times[1], times[cores], strict=True)]
             rates = {n: [n_envs * n_steps / t for t in ts] for n, ts in times.items()}

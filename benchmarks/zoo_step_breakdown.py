@@ -48,10 +48,12 @@ def per_entry_on_step(callback: DashboardCallback) -> None:
             callback._counts[key] = callback._counts.get(key, 0) + 1
 
 
-def timed(call: Callable[[int], Any], reps: int) -> float:
-    """Mean µs per call of ``call(i)`` over ``reps`` calls, after 20 untimed ones."""
+def timed(call: Callable[[int], Any], reps: int, before_timing: Callable[[], Any] | None = None) -> float:
+    """Mean µs per call of ``call(i)`` over ``reps`` calls, after 20 untimed ones (then ``before_timing()``)."""
     for i in range(20):
         call(i)
+    if before_timing is not None:
+        before_timing()
     start = time.perf_counter()
     for i in range(reps):
         call(i)
@@ -85,8 +87,8 @@ def breakdown(env_id: str, n_envs: int, reps: int, seed: int) -> dict[str, float
         inside["s"] += time.perf_counter() - start
 
     batch._rollout.rollout = rollout_timed  # type: ignore[method-assign]
-    step_us = timed(lambda i: batch.step(action(i)), reps)
-    rollout_us = inside["s"] / (reps + 20) * 1e6  # timed() also makes 20 untimed calls
+    step_us = timed(lambda i: batch.step(action(i)), reps, before_timing=lambda: inside.update(s=0.0))
+    rollout_us = inside["s"] / reps * 1e6
     batch._rollout.rollout = pool_rollout  # type: ignore[method-assign]
     rows["  of which its rollout calls"] = rollout_us
     rows["  of which the rest (terms, infos, resets)"] = step_us - rollout_us

@@ -79,7 +79,6 @@ def _finish_step(
     max_episode_steps: int,
     control_dt: float,
     half_timestep: float,
-    sensordata: NDArray[np.float64],
     inputs: NDArray[np.float64],
     flags: NDArray[np.bool_],
     integers: NDArray[np.intp],
@@ -93,7 +92,8 @@ def _finish_step(
 ) -> None:  # pragma: no cover - compiled; its results are tested through the step
     """Everything a batched step does after the rollout, world by world, in one compiled loop.
 
-    For world ``b``: its sensor readings and final ``[qpos, qvel]`` into the terms' record; whether MuJoCo reset
+    For world ``b``: its final ``[qpos, qvel]`` into the terms' record (the terms read the rollout's sensor
+    readings where the rollout wrote them); whether MuJoCo reset
     (or stopped) it during the step (its time is not the start time plus ``control_dt``; an automatic reset sets
     it to 0, and a warning stops the world's rollout); the terms (``gae_envs.terms._world_terms``, the single
     environment's own); the new state, the last finite ``[qpos, qvel]``, the episode step count, the reward, the
@@ -101,18 +101,14 @@ def _finish_step(
     ``info`` in the order of ``_FLOAT_INFO_KEYS``, and ``info_unstable``.
     """
     n_worlds, n_sub, n_state = state_out.shape
-    n_sensors = rollout_sensordata.shape[2]
     n_qv = finite_state.shape[1]
     n_action = inputs.shape[1] - n_qv
     for b in range(n_worlds):
-        for k in range(n_sub):
-            for j in range(n_sensors):
-                sensordata[b, k, j] = rollout_sensordata[b, k, j]
         final = state_out[b, n_sub - 1]
         for j in range(n_qv):
             inputs[b, n_action + j] = final[1 + j]
         flags[b, 0] = abs(final[0] - (state[b, 0] + control_dt)) > half_timestep
-        _world_terms(b, sensordata, inputs, flags, integers, constants, outputs)
+        _world_terms(b, rollout_sensordata, inputs, flags, integers, constants, outputs)
         unstable = flags[b, 1]
         for j in range(n_state):
             state[b, j] = final[j]
@@ -369,7 +365,6 @@ class GaeVectorEnv(VectorEnv):
             0 if self.max_episode_steps is None else self.max_episode_steps,
             self._control_dt,
             0.5 * self._timestep,
-            terms.sensordata,
             terms._inputs,
             terms._flags,
             terms._integers,

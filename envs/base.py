@@ -25,7 +25,7 @@ from gymnasium.spaces import Box
 from numpy.typing import NDArray
 
 from . import physics
-from .terms import Coefficients, SensorLayout, StepTerms, sample_reset_state, validate_env_kwargs
+from .terms import Coefficients, SensorLayout, StepTerms, colliding_body_geoms, sample_reset_state, validate_env_kwargs
 
 ASSETS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 
@@ -136,6 +136,7 @@ class GaeLocomotionEnv(MujocoEnv):
         #: where the step's quantities are in ``sensordata``
         self.layout = SensorLayout.from_model(self.model, self.root_body)
         self._floor_id = self.model.geom("floor").id
+        self._body_geoms = colliding_body_geoms(self.model)
         self._scratch = mujoco.MjData(self.model)  # kinematics of the reset pose
         # the step's buffers (a batch of one), filled in place: the record compute_step reads (its rows are
         # views: the sensors after each substep, the action, the state after the step) and the outputs
@@ -249,7 +250,9 @@ class GaeLocomotionEnv(MujocoEnv):
         velocities drawn uniformly from ``[-reset_noise_scale, reset_noise_scale]``; the root height is the one
         at which the lowest foot (block) touches the floor, so no start is inside the floor or above it.
         """
-        qpos, qvel = sample_reset_state(self.model, self._scratch, self.np_random, self.reset_noise_scale, self._floor_id)
+        qpos, qvel = sample_reset_state(
+            self.model, self._scratch, self.np_random, self.reset_noise_scale, self._floor_id, self._body_geoms
+        )
         self.set_state(qpos, qvel)
         mujoco.mj_getState(self.model, self.data, self._last_finite_state, _QPOS_QVEL)
         self._binding.mark_counters()

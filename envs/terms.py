@@ -40,6 +40,7 @@ __all__ = [
     "Coefficients",
     "SensorLayout",
     "StepTerms",
+    "colliding_body_geoms",
     "compute_step",
     "sample_reset_state",
     "validate_env_kwargs",
@@ -356,37 +357,48 @@ def sample_reset_state(
     np_random: np.random.Generator,
     scale: float,
     floor_geom: int,
+    body_geoms: NDArray[np.intp] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """A start state: uniform noise of half-width ``scale`` around the reference ``qpos0``, resting on the floor.
 
     Draws, in this order from ``np_random``: the root's x-y offset (2), a rotation vector of the root (3),
-    the hinge angles (nq − 7) and every velocity (nv). The root height is then set so that the lowest
-    colliding geom of the robot touches the floor (signed distance 0): no start has a foot or block inside
-    the floor (which would start the episode with a large contact force) or dropping onto it.
+    the hinge angles (nq − 7) and every velocity (nv), in one call (the same numbers as one call each). The
+    root height is then set so that the lowest colliding geom of the robot touches the floor (signed
+    distance 0): no start has a foot or block inside the floor (which would start the episode with a large
+    contact force) or dropping onto it.
 
     :param model: the robot's model
     :param scratch: an ``MjData`` of ``model`` whose state this overwrites (kinematics only)
     :param np_random: the environment's generator
     :param scale: half-width of the noise
     :param floor_geom: id of the floor geom
+    :param body_geoms: the robot's colliding geoms (:func:`colliding_body_geoms`; computed when None)
     :return: ``(qpos, qvel)``
     """
+    nq = model.nq
+    noise = np_random.uniform(-scale, scale, size=2 + 3 + (nq - 7) + model.nv)
     qpos = model.qpos0.copy()
-    qpos[:2] += np_random.uniform(-scale, scale, size=2)
-    rotvec = np_random.uniform(-scale, scale, size=3)
-    angle = float(np.linalg.norm(rotvec))
+    qpos[:2] += noise[:2]
+    rotvec = noise[2:5]
+    angle = float(np.sqrt(rotvec @ rotvec))
     if angle > 0.0:
-        rotation = np.zeros(4)
+        rotation = np.empty(4)
         mujoco.mju_axisAngle2Quat(rotation, rotvec / angle, angle)
-        quat = np.zeros(4)
+        quat = np.empty(4)
         mujoco.mju_mulQuat(quat, qpos[3:7].copy(), rotation)
         qpos[3:7] = quat
-    qpos[7:] += np_random.uniform(-scale, scale, size=model.nq - 7)
-    qvel = np_random.uniform(-scale, scale, size=model.nv)
+    qpos[7:] += noise[5 : nq - 2]
+    qvel = noise[nq - 2 :].copy()
 
     scratch.qpos[:] = qpos
     mujoco.mj_kinematics(model, scratch)
-    body_geoms = np.flatnonzero((model.geom_bodyid > 0) & ((model.geom_contype | model.geom_conaffinity) > 0))
-    gap = min(mujoco.mj_geomDistance(model, scratch, floor_geom, int(g), 10.0, None) for g in body_geoms)
+    if body_geoms is None:
+        body_geoms = colliding_body_geoms(model)
+    gap = min([mujoco.mj_geomDistance(model, scratch, floor_geom, g, 10.0, None) for g in body_geoms.tolist()])
     qpos[2] -= gap
     return qpos, qvel
+
+
+def colliding_body_geoms(model: mujoco.MjModel) -> NDArray[np.intp]:
+    """The geoms of the robot's bodies (not the world's) that collide: the ones a start rests on the floor with."""
+    return np.flatnonzero((model.geom_bodyid > 0) & ((model.geom_contype | model.geom_conaffinity) > 0))

@@ -40,6 +40,8 @@ from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat, mak
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
+from sb3_gae.common.vec_normalize import compiled_vec_normalize
+
 CURVE_FILE = "curve.jsonl"
 DONE_FILE = "done.json"
 _CHECKPOINT = re.compile(r"^rl_model_(\d+)_steps\.json$")
@@ -365,13 +367,14 @@ class ResumableExperimentManager(ExperimentManager):
         return env
 
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
+        # rl-zoo3's VecNormalize (built, or loaded from a checkpoint), its per-step arithmetic compiled
         if self.resume_from is None or not self.resume_from[1].get("vecnormalize"):
-            return super()._maybe_normalize(env, eval_env)
+            return compiled_vec_normalize(super()._maybe_normalize(env, eval_env))
         stats = os.path.join(self.save_path, f"rl_model_vecnormalize_{self.resume_from[0]}_steps.pkl")
         env = VecNormalize.load(stats, env)
         if eval_env:
             env.training, env.norm_reward = False, False
-        return env
+        return compiled_vec_normalize(env)
 
     def create_callbacks(self) -> None:
         save_freq = self.save_freq  # in steps; rl-zoo3 divides it by n_envs for its own callback

@@ -558,6 +558,32 @@ def test_reset_noise_lies_within_its_scale(env_id, scale):
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
+def test_reset_draws_in_the_documented_order(env_id):
+    """From the seed's generator, one uniform draw each of: root x-y, root rotation vector, hinges, velocities."""
+    from gymnasium.utils import seeding
+
+    scale = 0.1
+    env = make_unwrapped(env_id, reset_noise_scale=scale)
+    model = env.model
+    for seed in (0, 7, 123):
+        obs, _ = env.reset(seed=seed)
+        rng, _ = seeding.np_random(seed)
+        xy, rotvec = rng.uniform(-scale, scale, size=2), rng.uniform(-scale, scale, size=3)
+        hinges, qvel = rng.uniform(-scale, scale, size=model.nq - 7), rng.uniform(-scale, scale, size=model.nv)
+        expected = model.qpos0.copy()
+        expected[:2] += xy
+        angle = np.linalg.norm(rotvec)
+        half = np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * rotvec / angle])  # axis-angle quaternion
+        w, v = model.qpos0[3], model.qpos0[4:7]
+        expected[3:7] = np.concatenate([[w * half[0] - v @ half[1:]], w * half[1:] + half[0] * v + np.cross(v, half[1:])])
+        expected[7:] += hinges
+        qpos = obs[: model.nq]
+        np.testing.assert_allclose(np.delete(qpos, 2), np.delete(expected, 2), rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(obs[model.nq :], qvel)
+        assert floor_gap(env) == pytest.approx(0.0, abs=1e-9)  # the height: resting on the floor
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
 @pytest.mark.parametrize("scale", [0.02, 0.1])
 def test_reset_never_starts_inside_the_floor(env_id, scale):
     """Over many seeds the lowest foot/block touches the floor: no penetration, no drop, no impact at the start."""

@@ -2,7 +2,7 @@
 The two modes of ``benchmarks/throughput.py`` that time GAETRPO's zoo recipe repeatedly (run them through it):
 
 - ``--recipe-repeats R`` (:func:`recipe_repeats`): the documented command itself, ``sb3-gae train``, beside a
-  one-core physics rate measured just before it, ``R`` times;
+  one-core physics rate measured just before and just after it, ``R`` times;
 - ``--nthread-ab K`` (:func:`nthread_ab`): the zoo stack with the batched env's MuJoCo on the calling thread and
   on a pool of every core, alternating iteration by iteration in one process, ``K`` pairs.
 
@@ -55,10 +55,10 @@ def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int) -> dic
 def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
     """
     ``--recipe-repeats R``: issue 14's goal ratio at the documented default, ``R`` times, each training rate
-    beside a physics rate measured just before it (this machine's speed drifts by up to 1.7x within minutes,
-    so a ratio is only meaningful against the physics of its own minute). Per repeat: the one-core physics
-    rate (``mj_step`` loop), ``sb3-gae train`` itself (:func:`cli_train_rate`), and the zoo stack in-process
-    from the committed gait model ("zoo+gait", :func:`run`) where there is one.
+    against the physics rate of its own minutes (this machine's speed drifts by up to 1.7x within minutes).
+    Per repeat: the one-core physics rate (``mj_step`` loop), ``sb3-gae train`` itself (:func:`cli_train_rate`),
+    the physics rate again, and the zoo stack in-process from the committed gait model ("zoo+gait",
+    :func:`run`) where there is one; the ratios are to the mean of the two physics rates around the training.
     """
     report: dict[str, Any] = {}
     label = f" [{args.label}]" if args.label else ""
@@ -69,13 +69,19 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
         rows = []
         recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
         print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
-        print(f"  {'repeat':>6} {'physics':>8} {'sb3-gae train':>14} {'ratio':>6} {'zoo+gait':>9} {'ratio':>6}")
+        print(f"  {'repeat':>6} {'physics before/after':>21} {'sb3-gae train':>14} {'ratio':>6} {'zoo+gait':>9} {'ratio':>6}")
+        def one_core() -> float:
+            return physics_rates(env_id, n_envs, n_envs * n_steps, loop_only=True)["mj_step loop, 1 core"]
+
         for repeat in range(args.recipe_repeats):
-            physics = physics_rates(env_id, n_envs, n_envs * n_steps, loop_only=True)["mj_step loop, 1 core"]
+            before = one_core()
             cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
+            after = one_core()
+            physics = 0.5 * (before + after)  # the machine drifts: the physics of the training's own minute
             row: dict[str, Any] = {"repeat": repeat, "physics_1core": physics, "sb3_gae_train": cli}
+            row["physics_before_after"] = [before, after]
             row["ratio_train"] = cli["steps_per_s"] / physics
-            line = f"  {repeat:6d} {physics:8.0f} {cli['steps_per_s']:14.0f} {row['ratio_train']:6.2f}"
+            line = f"  {repeat:6d} {before:10.0f} {after:10.0f} {cli['steps_per_s']:14.0f} {row['ratio_train']:6.2f}"
             if has_gait:
                 batch = n_envs * n_steps
                 zoo_gait = run("GAETRPO", env_id, n_envs, args, "batched", batch, k, zoo_stack=True, gait_model=gait)

@@ -13,7 +13,9 @@ The zoo YAML files shipped with sb3-gae list it as their ``callback``, so ``sb3-
 
 from __future__ import annotations
 
+import itertools
 import numbers
+import operator
 from collections.abc import Sequence
 from typing import Any
 
@@ -134,9 +136,23 @@ class DashboardCallback(BaseCallback):
             return True
         # one column per tracked key, all environments at once (a per-entry loop costs about as much as the
         # batched robots' physics at 32 envs); an env whose info lacks the key does not count for it
-        for key in [key for key in set().union(*infos) if self._tracked(key)]:
+        keys = [key for key in set().union(*infos) if self._tracked(key)]
+        if not keys:
+            return True
+        try:  # the common case: every env reports every key, as Python floats (one C-level pass per check)
+            rows = list(map(operator.itemgetter(*keys), infos)) if len(keys) > 1 else [(info[keys[0]],) for info in infos]
+            columns = list(zip(*rows, strict=True))
+            floats = set(map(type, itertools.chain.from_iterable(columns))) == {float}
+        except KeyError:
+            floats = False
+        if floats:
+            for key, column in zip(keys, columns, strict=True):
+                self._sums[key] = sum(column, self._sums.get(key, 0.0))
+                self._counts[key] = self._counts.get(key, 0) + len(column)
+            return True
+        for key in keys:
             column = [info[key] for info in infos if key in info]
-            if not all(type(value) is float for value in column):  # Python floats: the common case, no conversion
+            if not all(type(value) is float for value in column):
                 column = [value for value in map(_scalar, column) if value is not None]
             if column:
                 self._sums[key] = sum(column, self._sums.get(key, 0.0))

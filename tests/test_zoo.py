@@ -360,6 +360,29 @@ def test_dashboard_reward_terms_and_hparams():
     assert set(hparam.metric_dict) == {"hparams/final_mean_return", "rollout/ep_rew_mean", "eval/mean_reward"}
 
 
+@pytest.mark.parametrize(
+    "infos, sums, counts",
+    [
+        # every env reports every key as a Python float (the batched robots' case)
+        ([{"reward_a": 1.0, "cost": 2.0, "x": 9.0}, {"reward_a": 3.0, "cost": 4.0, "x": 9.0}], {"reward_a": 4.0, "cost": 6.0}, 2),
+        # an env without the key does not count for it
+        ([{"reward_a": 1.0, "cost": 2.0}, {"reward_a": 3.0}], {"reward_a": 4.0, "cost": 2.0}, {"reward_a": 2, "cost": 1}),
+        # numpy scalars and ints are converted, booleans and arrays dropped
+        ([{"reward_a": np.float32(1.5), "reward_b": True}, {"reward_a": 2, "reward_b": np.ones(2)}], {"reward_a": 3.5}, 2),
+    ],
+    ids=["floats", "missing-key", "mixed-types"],
+)
+def test_dashboard_step_sums(infos, sums, counts):
+    """Known sums per key from one step's infos, whichever path (columns of floats or per-key conversion) runs."""
+    callback = DashboardCallback()
+    callback.locals = {"infos": infos}
+    callback._on_step()
+    callback._on_step()  # a second step adds to the first
+    assert callback._sums == {key: 2 * value for key, value in sums.items()}
+    expected = counts if isinstance(counts, dict) else dict.fromkeys(sums, counts)
+    assert callback._counts == {key: 2 * value for key, value in expected.items()}
+
+
 def test_dashboard_extra_keys_and_single_end():
     model, capture = _model_with_capture()
     callback = DashboardCallback(info_keys=["x_position"], info_prefixes=("reward_",))

@@ -52,6 +52,11 @@ def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int) -> dic
     return {"iterations": len(rows) - 1, "steps": steps, "steps_per_s": steps / (last["wall_s"] - first["wall_s"])}
 
 
+def _one_core(env_id: str, n_envs: int, n_steps: int) -> float:
+    """The one-core physics rate (``mj_step`` loop) over one batch of the recipe."""
+    return physics_rates(env_id, n_envs, n_envs * n_steps, loop_only=True)["mj_step loop, 1 core"]
+
+
 def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
     """
     ``--recipe-repeats R``: issue 14's goal ratio at the documented default, ``R`` times, each training rate
@@ -70,13 +75,10 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
         recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
         print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
         print(f"  {'repeat':>6} {'physics before/after':>21} {'sb3-gae train':>14} {'ratio':>6} {'zoo+gait':>9} {'ratio':>6}")
-        def one_core() -> float:
-            return physics_rates(env_id, n_envs, n_envs * n_steps, loop_only=True)["mj_step loop, 1 core"]
-
         for repeat in range(args.recipe_repeats):
-            before = one_core()
+            before = _one_core(env_id, n_envs, n_steps)
             cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
-            after = one_core()
+            after = _one_core(env_id, n_envs, n_steps)
             physics = 0.5 * (before + after)  # the machine drifts: the physics of the training's own minute
             row: dict[str, Any] = {"repeat": repeat, "physics_1core": physics, "sb3_gae_train": cli}
             row["physics_before_after"] = [before, after]

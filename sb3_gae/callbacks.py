@@ -146,12 +146,12 @@ class DashboardCallback(BaseCallback):
         except KeyError:
             floats = False
         if floats:
-            for key, column in zip(keys, columns, strict=True):
-                self._sums[key] = sum(column, self._sums.get(key, 0.0))
-                self._counts[key] = self._counts.get(key, 0) + len(column)
+            for key, floats_of_key in zip(keys, columns, strict=True):
+                self._sums[key] = sum(floats_of_key, self._sums.get(key, 0.0))
+                self._counts[key] = self._counts.get(key, 0) + len(floats_of_key)
             return True
         for key in keys:
-            column = [info[key] for info in infos if key in info]
+            column: list[Any] = [info[key] for info in infos if key in info]
             if not all(type(value) is float for value in column):
                 column = [value for value in map(_scalar, column) if value is not None]
             if column:

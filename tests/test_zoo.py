@@ -364,7 +364,11 @@ def test_dashboard_reward_terms_and_hparams():
     "infos, sums, counts",
     [
         # every env reports every key as a Python float (the batched robots' case)
-        ([{"reward_a": 1.0, "cost": 2.0, "x": 9.0}, {"reward_a": 3.0, "cost": 4.0, "x": 9.0}], {"reward_a": 4.0, "cost": 6.0}, 2),
+        (
+            [{"reward_a": 1.0, "cost": 2.0, "x": 9.0}, {"reward_a": 3.0, "cost": 4.0, "x": 9.0}],
+            {"reward_a": 4.0, "cost": 6.0},
+            2,
+        ),
         # an env without the key does not count for it
         ([{"reward_a": 1.0, "cost": 2.0}, {"reward_a": 3.0}], {"reward_a": 4.0, "cost": 2.0}, {"reward_a": 2, "cost": 1}),
         # numpy scalars and ints are converted, booleans and arrays dropped

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-from throughput import NETWORK, physics_rates, run, zoo_recipe
+from throughput import NETWORK, physics_rates, run, zoo_normalize, zoo_recipe
 
 from sb3_gae.callbacks import DashboardCallback
 from sb3_gae.common.vec_env import GaeSB3VecEnv
@@ -122,9 +122,9 @@ def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
             adapter = GaeSB3VecEnv(env_id, n_envs=n_envs, seed=args.seed, nthread=1)
             monitor = VecMonitor(adapter)
             if start == "scratch":
-                env = VecNormalize(monitor, norm_obs=True, norm_reward=False)
+                env = zoo_normalize(VecNormalize(monitor, norm_obs=True, norm_reward=False))
             else:
-                env = VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor)
+                env = zoo_normalize(VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor))
             kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
             kwargs["curvature_sub_sampling_factor"] = k
             model = algo_class("gae_trpo")("MlpPolicy", env, **kwargs)

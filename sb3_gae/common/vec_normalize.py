@@ -127,49 +127,52 @@ def _step(
     n, d = obs.shape
     if training:
         mean, var, count = _moments(obs, mean, var, count)
-        new_returns = np.empty(n)
-        for i in range(n):
-            new_returns[i] = returns[i] * gamma + rewards[i]
-        batch_mean = _pairwise_sum(new_returns) / n
-        squares = np.empty(n)
-        for i in range(n):
-            diff = new_returns[i] - batch_mean
-            squares[i] = diff * diff
-        batch_var = _pairwise_sum(squares) / n
-        delta = batch_mean - ret_mean
-        tot_count = ret_count + n
-        m_2 = ret_var * ret_count + batch_var * n + delta * delta * ret_count * n / (ret_count + n)
-        ret_mean = ret_mean + delta * n / tot_count
-        ret_var = m_2 / (ret_count + n)
-        ret_count = n + ret_count
-        returns = new_returns
+        returns, ret_mean, ret_var, ret_count = _discounted_returns(returns, rewards, gamma, ret_mean, ret_var, ret_count)
     else:
         returns = returns.copy()
     normalized = np.empty((n, d), dtype=np.float32)
     for j in range(d):
         scale = np.sqrt(var[j] + epsilon)
         for i in range(n):
-            value = (obs[i, j] - mean[j]) / scale
-            if value < -clip_obs:  # np.clip; NaN stays NaN
-                value = -clip_obs
-            elif value > clip_obs:
-                value = clip_obs
-            normalized[i, j] = value
+            normalized[i, j] = _clip((obs[i, j] - mean[j]) / scale, clip_obs)
     scaled = np.empty(n, dtype=np.float32)
     reward_scale = np.sqrt(ret_var + epsilon)
     for i in range(n):
-        if norm_reward:
-            value = rewards[i] / reward_scale
-            if value < -clip_reward:
-                value = -clip_reward
-            elif value > clip_reward:
-                value = clip_reward
-            scaled[i] = value
-        else:
-            scaled[i] = rewards[i]
+        scaled[i] = _clip(rewards[i] / reward_scale, clip_reward) if norm_reward else rewards[i]
         if dones[i]:
             returns[i] = 0.0
     return normalized, scaled, mean, var, count, returns, ret_mean, ret_var, ret_count
+
+
+@numba.njit(cache=True, nogil=True)
+def _clip(value: float, bound: float) -> float:  # pragma: no cover (compiled; tested through the class)
+    """``np.clip(value, -bound, bound)``: NaN stays NaN."""
+    if value < -bound:
+        return -bound
+    if value > bound:
+        return bound
+    return value
+
+
+@numba.njit(cache=True, nogil=True)
+def _discounted_returns(
+    returns: NDArray[np.float64], rewards: NDArray[Any], gamma: float, mean: float, var: float, count: float
+) -> tuple[NDArray[np.float64], float, float, float]:  # pragma: no cover (compiled; tested through the class)
+    """``VecNormalize._update_reward``: ``returns * gamma + rewards``, then ``ret_rms.update`` of them (numpy's sums)."""
+    n = returns.shape[0]
+    new_returns = np.empty(n)
+    for i in range(n):
+        new_returns[i] = returns[i] * gamma + rewards[i]
+    batch_mean = _pairwise_sum(new_returns) / n
+    squares = np.empty(n)
+    for i in range(n):
+        diff = new_returns[i] - batch_mean
+        squares[i] = diff * diff
+    batch_var = _pairwise_sum(squares) / n
+    delta = batch_mean - mean
+    tot_count = count + n
+    m_2 = var * count + batch_var * n + delta * delta * count * n / (count + n)
+    return new_returns, mean + delta * n / tot_count, m_2 / (count + n), n + count
 
 
 class CompiledVecNormalize(VecNormalize):

@@ -282,6 +282,26 @@ def test_throughput():
     assert f"{spaced(gait['steps_per_s'])} ({gait['steps_per_s'] / one_core:.2f}) from the committed gait model" in text
 
 
+def test_recipe_repeats():
+    """The README's rate of sb3-gae train itself: its repeats against the physics measured around each run."""
+    text = bullet("Throughput")
+    path = RESULTS / "issue14_zoo_stack_ab" / "recipe_repeats_2817e41.json"
+    assert "benchmarks/results/issue14_zoo_stack_ab/" in text
+    repeats = json.loads(path.read_text(encoding="utf-8"))["batched_report"]["recipe_repeats"]["GaeHumanoid-v0"]["repeats"]
+    rates = [r["sb3_gae_train"]["steps_per_s"] for r in repeats]
+    ratios = [r["sb3_gae_train"]["steps_per_s"] / np.mean(r["physics_before_after"]) for r in repeats]
+    gait = [r["zoo_gait"]["steps_per_s"] / np.mean(r["physics_before_after"]) for r in repeats]
+    assert np.allclose(ratios, [r["ratio_train"] for r in repeats])  # the ratio is to the mean around the run
+
+    def spaced(rate: float) -> str:
+        return f"{rate:,.0f}".replace(",", " ")
+
+    assert f"made {spaced(min(rates))}–{spaced(max(rates))} steps/s over {len(repeats)} repeats" in text
+    assert f"{min(ratios):.2f}–{max(ratios):.2f} of the one-core physics rate measured around" in text
+    gait_span = f"{min(gait):.2f}–{max(gait):.2f}, median {np.median(gait):.2f}"
+    assert f"(median {np.median(ratios):.2f}; from the gait model {gait_span};" in text
+
+
 def test_critic_ablation():
     text = bullet("Critic ablation")
     settings = grid("critic_ablation")

@@ -18,11 +18,11 @@ from sb3_gae.common.vec_normalize import CompiledVecNormalize, compiled_vec_norm
 class _Stream(gym.Env):
     """Observations of several scales and offsets, random rewards, episodes that end at random (seeded)."""
 
-    def __init__(self, dtype: Any = np.float64, dim: int = 5, seed: int = 0) -> None:
+    def __init__(self, dtype: Any = np.float64, dim: int = 5, seed: int = 0, top: float = 1e3) -> None:
         self.observation_space = spaces.Box(-np.inf, np.inf, (dim,), dtype)
         self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self._rng = np.random.default_rng(seed)
-        self._scale = np.geomspace(1e-3, 1e3, dim)
+        self._scale = np.geomspace(1e-3, top, dim)
 
     def _obs(self) -> np.ndarray:
         return (self._rng.normal(size=self.observation_space.shape) * self._scale + self._scale).astype(
@@ -124,6 +124,9 @@ def test_other_spaces_take_sb3_path() -> None:
         a, b = sb3.step(np.zeros((1, 1))), compiled.step(np.zeros((1, 1)))
         np.testing.assert_array_equal(a[0]["x"], b[0]["x"])
     sb3, compiled = _pair(_dummy(), norm_obs=False)
+    assert not compiled._compiled()
+    _run(sb3, compiled, 50, exact=True)
+    sb3, compiled = _pair(_dummy(dtype=np.float16, top=10.0))  # no float16 in Numba: SB3's own arithmetic
     assert not compiled._compiled()
     _run(sb3, compiled, 50, exact=True)
 

@@ -34,6 +34,9 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 __all__ = ["CompiledVecNormalize", "compiled_vec_normalize"]
 
+#: the observation dtypes of the compiled path (Numba has no float16)
+_FLOATS = (np.dtype(np.float32), np.dtype(np.float64))
+
 
 @numba.njit(cache=True, nogil=True)
 def _moments(
@@ -188,7 +191,7 @@ class CompiledVecNormalize(VecNormalize):
             self.norm_obs
             and type(space) is spaces.Box
             and len(space.shape) == 1
-            and space.dtype.kind == "f"
+            and space.dtype in _FLOATS
             and type(self.obs_rms) is RunningMeanStd
             and self.obs_rms.mean.shape == space.shape
             and np.shape(self.ret_rms.mean) == ()

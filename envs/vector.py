@@ -383,8 +383,10 @@ class GaeVectorEnv(VectorEnv):
             _drop_empty(infos)
         np.logical_or(self._terminations, self._truncations, out=self._autoreset)
         if self.autoreset_mode is AutoresetMode.SAME_STEP and self._autoreset.any():
+            every_world = bool(self._autoreset.all())  # else every mask has a True (a step key's: a world not done)
             infos = self._same_step_resets(infos)
-            _drop_empty(infos)
+            if every_world:
+                _drop_empty(infos)
         return self._obs.copy(), self._rewards.copy(), self._terminations.copy(), self._truncations.copy(), infos
 
     def _step_infos(self, info: NDArray[np.float64], unstable: NDArray[np.bool_]) -> dict[str, Any]:

@@ -127,17 +127,13 @@ def _step(
     :return: ``(observations, rewards, mean, var, count, returns, ret_mean, ret_var, ret_count)``, the
         statistics new (fresh arrays)
     """
-    n, d = obs.shape
+    n = obs.shape[0]
     if training:
         mean, var, count = _moments(obs, mean, var, count)
         returns, ret_mean, ret_var, ret_count = _discounted_returns(returns, rewards, gamma, ret_mean, ret_var, ret_count)
     else:
         returns = returns.copy()
-    normalized = np.empty((n, d), dtype=np.float32)
-    for j in range(d):
-        scale = np.sqrt(var[j] + epsilon)
-        for i in range(n):
-            normalized[i, j] = _clip((obs[i, j] - mean[j]) / scale, clip_obs)
+    normalized = _normalized(obs, mean, var, epsilon, clip_obs)
     scaled = np.empty(n, dtype=np.float32)
     reward_scale = np.sqrt(ret_var + epsilon)
     for i in range(n):
@@ -145,6 +141,20 @@ def _step(
         if dones[i]:
             returns[i] = 0.0
     return normalized, scaled, mean, var, count, returns, ret_mean, ret_var, ret_count
+
+
+@numba.njit(cache=True, nogil=True)
+def _normalized(
+    obs: NDArray[Any], mean: NDArray[np.float64], var: NDArray[np.float64], epsilon: float, clip: float
+) -> NDArray[np.float32]:  # pragma: no cover (compiled; tested through the class)
+    """``np.clip((obs - mean) / np.sqrt(var + epsilon), -clip, clip).astype(np.float32)``, rows of ``obs``."""
+    n, d = obs.shape
+    normalized = np.empty((n, d), dtype=np.float32)
+    for j in range(d):
+        scale = np.sqrt(var[j] + epsilon)
+        for i in range(n):
+            normalized[i, j] = _clip((obs[i, j] - mean[j]) / scale, clip)
+    return normalized
 
 
 @numba.njit(cache=True, nogil=True)
@@ -231,8 +241,15 @@ class CompiledVecNormalize(VecNormalize):
         self.returns = returns
         if dones.any():  # SB3 loops over every env; only the finished ones have a terminal observation
             for idx in np.flatnonzero(dones):
-                if "terminal_observation" in infos[idx]:
-                    infos[idx]["terminal_observation"] = self.normalize_obs(infos[idx]["terminal_observation"])
+                if "terminal_observation" not in infos[idx]:
+                    continue
+                terminal = infos[idx]["terminal_observation"]
+                if isinstance(terminal, np.ndarray) and terminal.shape == obs_rms.mean.shape:  # normalize_obs, compiled
+                    rows = np.ascontiguousarray(terminal).reshape(1, -1)
+                    terminal = _normalized(rows, obs_rms.mean, obs_rms.var, float(self.epsilon), float(self.clip_obs))[0]
+                else:
+                    terminal = self.normalize_obs(terminal)
+                infos[idx]["terminal_observation"] = terminal
         return normalized, scaled, dones, infos
 
     def __reduce_ex__(self, protocol: Any) -> Any:

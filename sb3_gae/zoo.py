@@ -104,6 +104,8 @@ VF_LAMBDA_CHOICES = (0.9, 0.95, 0.98, 1.0)
 #: named networks, policy and value alike (never shared); "paper" is §6.2's two hidden layers of 50 units
 NET_ARCH_CHOICES: dict[str, list[int]] = {"paper": [50, 50], "small": [64, 64], "medium": [256, 256]}
 ACTIVATION_CHOICES = ("relu", "tanh")
+#: initial log-std of the Gaussian policy: SB3's 0, the robots' entries' −0.5, and −1
+LOG_STD_INIT_CHOICES = (-1.0, -0.5, 0.0)
 
 
 def sample_gae_trpo_params(
@@ -111,8 +113,8 @@ def sample_gae_trpo_params(
 ) -> dict[str, Any]:
     """
     Optuna sampler for GAETRPO, with rl-zoo3's sampler signature: λ, λ_v, δ (``target_kl``), ε
-    (``vf_target_kl``), ``n_steps`` and the network. γ is not searched: the paper uses 0.99 everywhere and
-    the YAML entry's γ stays.
+    (``vf_target_kl``), ``n_steps``, the network and the policy's initial log-std. γ is not searched: the paper
+    uses 0.99 everywhere and the YAML entry's γ stays.
 
     :param trial: the Optuna trial
     :param n_actions: action dimension (unused, part of the zoo's signature)
@@ -129,6 +131,7 @@ def sample_gae_trpo_params(
         "n_steps_pow": trial.suggest_int("n_steps_pow", 8, 13),
         "net_arch": trial.suggest_categorical("net_arch", list(NET_ARCH_CHOICES)),
         "activation_fn": trial.suggest_categorical("activation_fn", ACTIVATION_CHOICES),
+        "log_std_init": trial.suggest_categorical("log_std_init", LOG_STD_INIT_CHOICES),
     }
     trial.set_user_attr("n_steps", 2 ** sampled["n_steps_pow"])
     return convert_gae_trpo_params(sampled)
@@ -153,6 +156,8 @@ def convert_gae_trpo_params(sampled_params: dict[str, Any]) -> dict[str, Any]:
         policy_kwargs["net_arch"] = {"pi": list(layers), "vf": list(layers)}
     if "activation_fn" in params:
         policy_kwargs["activation_fn"] = activation_class(params.pop("activation_fn"))
+    if "log_std_init" in params:
+        policy_kwargs["log_std_init"] = float(params.pop("log_std_init"))
     if policy_kwargs:
         params["policy_kwargs"] = policy_kwargs
     return params

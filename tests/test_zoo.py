@@ -10,6 +10,7 @@ import gymnasium as gym
 import numpy as np
 import optuna
 import pytest
+import torch as th
 import yaml
 from gymnasium import spaces
 from stable_baselines3.common.logger import HParam, KVWriter, Logger
@@ -288,10 +289,11 @@ def test_sampler_builds_a_model():
         assert set(params) == {"gae_lambda", "vf_lambda", "target_kl", "vf_target_kl", "n_steps", "policy_kwargs"}
         assert params["n_steps"] == trial.user_attrs["n_steps"]
         assert convert_gae_trpo_params(trial.params) == params  # what --trial-id loads back
-        model = GAETRPO("MlpPolicy", "CartPole-v1", **params)
+        model = GAETRPO("MlpPolicy", "Pendulum-v1", **params)  # a Gaussian policy: the log-std is its own
         layers = params["policy_kwargs"]["net_arch"]["pi"]
         assert [m.out_features for m in model.policy.mlp_extractor.policy_net if isinstance(m, nn.Linear)] == layers
         assert not model.policy.share_features_extractor  # the paper's unshared networks stay
+        assert th.all(model.policy.log_std == trial.params["log_std_init"])
         study.tell(trial, 0.0)
 
 

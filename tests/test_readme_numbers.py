@@ -285,7 +285,7 @@ def test_throughput():
 def test_recipe_repeats():
     """The README's rate of sb3-gae train itself: its repeats against the physics measured around each run."""
     text = bullet("Throughput")
-    path = RESULTS / "issue14_zoo_stack_ab" / "recipe_repeats_2817e41.json"
+    path = RESULTS / "issue14_zoo_stack_ab" / "recipe_repeats_534cfe4.json"
     assert "benchmarks/results/issue14_zoo_stack_ab/" in text
     repeats = json.loads(path.read_text(encoding="utf-8"))["batched_report"]["recipe_repeats"]["GaeHumanoid-v0"]["repeats"]
     rates = [r["sb3_gae_train"]["steps_per_s"] for r in repeats]

@@ -302,6 +302,16 @@ def test_recipe_repeats():
     assert f"(median {np.median(ratios):.2f}; from the gait model {gait_span};" in text
 
 
+def test_evaluation_cost():
+    """The README's cost of rl-zoo3's default evaluation in a gait run is eval_cost.py's committed result."""
+    text = " ".join(section("## rl-zoo runs, the command line and TensorBoard").split())
+    result = json.loads((RESULTS / "eval_cost.json").read_text(encoding="utf-8"))
+    one, batched = result["1 env"]["wall_s"], result["5 batched worlds"]["wall_s"]
+    assert result["episodes"] == 5 and result["eval_freq"] == 25_000
+    assert f"{one:.2f} s per evaluation against {result['training_s_per_eval_freq']:.2f} s for 25 000 steps" in text
+    assert f"{100 * result['eval_share_default']:.0f} % of the run" in text and f"as one batch ({batched:.2f} s)" in text
+
+
 def test_critic_ablation():
     text = bullet("Critic ablation")
     settings = grid("critic_ablation")

@@ -46,7 +46,6 @@ def _moments(
     n, d = batch.shape
     new_mean = np.empty(d)
     new_var = np.empty(d)
-    tot_count = count + n
     for j in range(d):
         total = 0.0
         for i in range(n):
@@ -57,11 +56,19 @@ def _moments(
             diff = batch[i, j] - batch_mean
             squares += diff * diff
         batch_var = squares / n
-        delta = batch_mean - mean[j]
-        new_mean[j] = mean[j] + delta * n / tot_count
-        m_2 = var[j] * count + batch_var * n + delta * delta * count * n / (count + n)
-        new_var[j] = m_2 / (count + n)
+        new_mean[j], new_var[j] = _combine(mean[j], var[j], count, batch_mean, batch_var, n)
     return new_mean, new_var, n + count
+
+
+@numba.njit(cache=True, nogil=True)
+def _combine(
+    mean: float, var: float, count: float, batch_mean: float, batch_var: float, n: int
+) -> tuple[float, float]:  # pragma: no cover (compiled; tested through the class)
+    """``RunningMeanStd.update_from_moments`` for one coordinate, op for op: the new mean and variance."""
+    delta = batch_mean - mean
+    tot_count = count + n
+    m_2 = var * count + batch_var * n + delta * delta * count * n / (count + n)
+    return mean + delta * n / tot_count, m_2 / (count + n)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -182,10 +189,8 @@ def _discounted_returns(
         diff = new_returns[i] - batch_mean
         squares[i] = diff * diff
     batch_var = _pairwise_sum(squares) / n
-    delta = batch_mean - mean
-    tot_count = count + n
-    m_2 = var * count + batch_var * n + delta * delta * count * n / (count + n)
-    return new_returns, mean + delta * n / tot_count, m_2 / (count + n), n + count
+    new_mean, new_var = _combine(mean, var, count, batch_mean, batch_var, n)
+    return new_returns, new_mean, new_var, n + count
 
 
 class CompiledVecNormalize(VecNormalize):

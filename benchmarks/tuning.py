@@ -9,7 +9,11 @@ trial, so this script reads the study from the storage instead:
   complete trial, its raw parameters and the GAETRPO keywords they mean, through the zoo's own converter) and
   ``summary.md`` (counts by state, the command, the five best trials) in ``--out``;
 - ``release``: trials left ``RUNNING`` by a killed search are marked ``FAIL``, so that ``--max-total-trials`` counts
-  only the trials that exist. Run it only while no search of the study is running.
+  only the trials that exist. Run it only while no search of the study is running;
+- ``enqueue``: a trial with given parameters (``--params`` JSON, the sampler's own names and values) is queued in the
+  study, created if it does not exist yet, so that the search's runners train it first (Optuna's
+  ``enqueue_trial``; a trial with the same parameters already in the study is not queued again). The parameters
+  are checked against :func:`sb3_gae.zoo.sample_gae_trpo_params`'s own distributions.
 
     sb3-gae train --algo gae_trpo --env Hopper-v5 -optimize --max-total-trials 24 --n-trials 24 -n 1000000 \\
         --n-evaluations 10 --eval-episodes 5 --sampler tpe --pruner median --n-startup-trials 8 \\
@@ -31,14 +35,54 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 
+def _backend(storage: str, create: bool = False) -> Any:
+    if storage.endswith(".log"):
+        if not create and not Path(storage).is_file():
+            raise FileNotFoundError(f"no journal file {storage}")
+        Path(storage).parent.mkdir(parents=True, exist_ok=True)
+        return optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))  # type: ignore[attr-defined]
+    return storage
+
+
 def load_study(storage: str, study_name: str) -> optuna.Study:
     """The study in a journal file (a path ending in ``.log``, as rl-zoo3 names them) or an RDB URL."""
-    backend: Any = storage
-    if storage.endswith(".log"):
-        if not Path(storage).is_file():
-            raise FileNotFoundError(f"no journal file {storage}")
-        backend = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))  # type: ignore[attr-defined]
-    return optuna.load_study(study_name=study_name, storage=backend)
+    return optuna.load_study(study_name=study_name, storage=_backend(storage))
+
+
+def sampler_distributions() -> dict[str, Any]:
+    """The distributions :func:`sb3_gae.zoo.sample_gae_trpo_params` draws from, read from one trial it samples."""
+    from sb3_gae.zoo import sample_gae_trpo_params
+
+    trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
+    sample_gae_trpo_params(trial, n_actions=1, n_envs=1, additional_args={})
+    return dict(trial.distributions)
+
+
+def enqueue(storage: str, study_name: str, params: dict[str, Any], label: str | None = None) -> bool:
+    """
+    Queue a trial of ``params`` (the sampler's names and values) in the study, creating it as rl-zoo3 does
+    (``direction="maximize"``) when it does not exist.
+
+    :return: whether a trial was queued (False: one with the same parameters was already in the study)
+    :raises ValueError: a name the sampler does not draw, or a value outside its distribution
+    """
+    distributions = sampler_distributions()
+    for name, value in params.items():
+        if name not in distributions:
+            raise ValueError(f"--params: {name!r} is not a parameter of the search (one of {sorted(distributions)})")
+        distribution = distributions[name]
+        try:
+            inside = distribution._contains(distribution.to_internal_repr(value))
+        except (ValueError, TypeError):
+            inside = False
+        if not inside:
+            raise ValueError(f"--params: {name}={value!r} is outside the search's {distribution}")
+    study = optuna.create_study(
+        study_name=study_name, storage=_backend(storage, create=True), load_if_exists=True, direction="maximize"
+    )
+    before = len(study.get_trials(deepcopy=False))
+    study.enqueue_trial(params, user_attrs={"enqueued": label or "enqueued"}, skip_if_exists=True)
+    return len(study.get_trials(deepcopy=False)) > before
 
 
 def _duration_s(trial: FrozenTrial) -> float | None:
@@ -56,10 +100,11 @@ def summarize(study: optuna.Study, out: Path, top: int = 5) -> dict[str, Any]:
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "trials.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["number", "state", "value", "duration_s", "last_step", *names])
+        writer.writerow(["number", "state", "value", "duration_s", "last_step", "enqueued", *names])
         for trial in trials:
             last = max(trial.intermediate_values) if trial.intermediate_values else ""
             writer.writerow([trial.number, trial.state.name, trial.value, _duration_s(trial), last,
+                             trial.user_attrs.get("enqueued", ""),
                              *(trial.params.get(name, "") for name in names)])  # fmt: skip
     complete = sorted(
         (t for t in trials if t.state == TrialState.COMPLETE and t.value is not None),
@@ -76,6 +121,7 @@ def summarize(study: optuna.Study, out: Path, top: int = 5) -> dict[str, Any]:
             params=winner.params,
             gae_trpo_kwargs={key: _plain(value) for key, value in kwargs.items()},
             duration_s=_duration_s(winner),
+            enqueued=winner.user_attrs.get("enqueued"),
         )
     (out / "best.json").write_text(json.dumps(best, indent=1, sort_keys=True) + "\n")
     lines = [
@@ -87,13 +133,16 @@ def summarize(study: optuna.Study, out: Path, top: int = 5) -> dict[str, Any]:
         "",
         "Objective: rl-zoo3's, the mean return of the trial's last deterministic evaluation.",
         "",
-        f"| rank | trial | value | minutes | {' | '.join(names)} |",
-        "|" + "---|" * (4 + len(names)),
+        "A trial with a label in the `enqueued` column was queued by `benchmarks/tuning.py enqueue`, not sampled.",
+        "",
+        f"| rank | trial | value | minutes | enqueued | {' | '.join(names)} |",
+        "|" + "---|" * (5 + len(names)),
     ]
     for rank, trial in enumerate(complete[:top], start=1):
         minutes = (_duration_s(trial) or float("nan")) / 60
         values = " | ".join(_cell(trial.params.get(name, "")) for name in names)
-        lines.append(f"| {rank} | {trial.number} | {trial.value:.1f} | {minutes:.1f} | {values} |")
+        label = trial.user_attrs.get("enqueued", "")
+        lines.append(f"| {rank} | {trial.number} | {trial.value:.1f} | {minutes:.1f} | {label} | {values} |")
     (out / "summary.md").write_text("\n".join(lines) + "\n")
     return best
 
@@ -125,13 +174,29 @@ def release(study: optuna.Study) -> list[int]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").strip().split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    for name, text in (("summary", "trials.csv, best.json and summary.md"), ("release", "RUNNING trials -> FAIL")):
+    commands = (
+        ("summary", "trials.csv, best.json and summary.md"),
+        ("release", "RUNNING trials -> FAIL"),
+        ("enqueue", "queue a trial with given parameters"),
+    )
+    for name, text in commands:
         command = sub.add_parser(name, help=text)
         command.add_argument("storage", help="journal file (*.log) or RDB URL")
         command.add_argument("--study", required=True, help="the study name (--study-name of the search)")
         if name == "summary":
             command.add_argument("--out", required=True, type=Path)
+        if name == "enqueue":
+            command.add_argument("--params", required=True, type=json.loads, help="JSON object of trial parameters")
+            command.add_argument("--label", help="stored as the trial's user attribute 'enqueued'")
     args = parser.parse_args(argv)
+    if args.command == "enqueue":
+        try:
+            queued = enqueue(args.storage, args.study, args.params, args.label)
+        except ValueError as e:
+            print(f"tuning: {e}", file=sys.stderr)
+            return 2
+        print(f"{'queued' if queued else 'already in the study'}: {json.dumps(args.params, sort_keys=True)}")
+        return 0
     try:
         study = load_study(args.storage, args.study)
     except (FileNotFoundError, KeyError) as e:

@@ -72,3 +72,69 @@ def test_missing_journal_or_study_is_a_clear_error(journal: Path, tmp_path: Path
     assert main(["summary", str(tmp_path / "none.log"), "--study", "s", "--out", str(tmp_path)]) == 2
     assert main(["release", str(journal), "--study", "other"]) == 2
     assert "no journal file" in capsys.readouterr().err
+
+
+RECIPE = {"gae_lambda": 0.98, "vf_lambda": 1.0, "target_kl": 0.01, "vf_target_kl": 0.2, "n_steps_pow": 10,
+          "net_arch": "small", "activation_fn": "tanh", "log_std_init": -0.5}  # fmt: skip
+
+
+def test_enqueue_queues_one_trial_that_the_sampler_then_draws(tmp_path: Path, capsys) -> None:
+    """The queued parameters come back out of sb3_gae.zoo.sample_gae_trpo_params unchanged, once."""
+    from sb3_gae.zoo import sample_gae_trpo_params
+
+    journal = tmp_path / "new" / "study.log"  # neither the folder nor the study exists yet
+    args = ["enqueue", str(journal), "--study", "s", "--params", json.dumps(RECIPE), "--label", "ablation recipe"]
+    assert main(args) == 0 and main(args) == 0  # the second is a no-op
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("queued: ") and out[1].startswith("already in the study: ")
+    study = load_study(str(journal), "s")
+    assert [t.state for t in study.trials] == [TrialState.WAITING]
+    assert study.direction == optuna.study.StudyDirection.MAXIMIZE  # as rl-zoo3 creates it (load_if_exists)
+    trial = study.ask()
+    kwargs = sample_gae_trpo_params(trial, n_actions=3, n_envs=2, additional_args={})
+    assert trial.params == RECIPE and trial.user_attrs["enqueued"] == "ablation recipe"
+    assert kwargs["n_steps"] == 1024 and kwargs["vf_target_kl"] == 0.2
+    assert kwargs["policy_kwargs"]["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
+    assert kwargs["policy_kwargs"]["log_std_init"] == -0.5
+    study.tell(trial, 2500.0)
+    out_dir = tmp_path / "summary"
+    assert main(["summary", str(journal), "--study", "s", "--out", str(out_dir)]) == 0
+    assert json.loads((out_dir / "best.json").read_text())["enqueued"] == "ablation recipe"
+    assert "| 1 | 0 | 2500.0 |" in (out_dir / "summary.md").read_text()
+    assert "ablation recipe" in (out_dir / "trials.csv").read_text()
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"gae_lambda": 0.33}, "gae_lambda=0.33 is outside the search's CategoricalDistribution"),
+        ({"target_kl": 0.5}, "target_kl=0.5 is outside the search's FloatDistribution"),
+        ({"n_steps_pow": 14}, "n_steps_pow=14 is outside"),
+        ({"net_arch": "huge"}, "net_arch='huge' is outside"),
+        ({"gamma": 0.99}, "'gamma' is not a parameter of the search"),
+    ],
+)
+def test_enqueue_refuses_what_the_search_cannot_draw(tmp_path: Path, capsys, params: dict, message: str) -> None:
+    journal = tmp_path / "study.log"
+    assert main(["enqueue", str(journal), "--study", "s", "--params", json.dumps(params)]) == 2
+    assert message in capsys.readouterr().err
+    assert not journal.exists()  # refused before any study is created
+
+
+@pytest.mark.slow
+def test_a_search_trains_the_enqueued_trial_first(tmp_path: Path) -> None:
+    """sb3-gae train -optimize on a study with a queued trial trains exactly those parameters."""
+    import os
+    import subprocess
+
+    journal = tmp_path / "study.log"
+    recipe = {**RECIPE, "n_steps_pow": 8, "net_arch": "paper"}
+    assert main(["enqueue", str(journal), "--study", "s", "--params", json.dumps(recipe), "--label", "anchor"]) == 0
+    command = [sys.executable, "-m", "sb3_gae", "train", "--env", "CartPole-v1", "-optimize", "--n-trials", "1",
+               "--storage", str(journal), "--study-name", "s", "-n", "512", "--n-evaluations", "1",
+               "--eval-episodes", "1", "--sampler", "tpe", "--pruner", "none", "--no-optim-plots", "-f", "logs"]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (trial,) = load_study(str(journal), "s").trials
+    assert trial.state == TrialState.COMPLETE and trial.params == recipe and trial.user_attrs["enqueued"] == "anchor"

@@ -4,7 +4,8 @@
 #   2. the Optuna search of the gae_trpo entry on Hopper-v5, then Walker2d-v5 (sb3-gae train -optimize, journal
 #      storage under benchmarks/results/tuning/, 2 runners sharing one study, 24 trials of 1M steps in all),
 #      then each study's summary (benchmarks/tuning.py).
-# Trials a killed runner left RUNNING are released before a search starts again (no runner is alive then).
+# Trials a killed runner left RUNNING are released before a search starts again (no runner is alive then); two
+# trials are queued first (anchors below) and every trial keeps $FIXED on top of the entry.
 # The tuned entries go into zoo_hyperparams/gae_trpo.yml by hand (from best.json), before the peers grid.
 set -u
 cd "$(dirname "$0")/.."
@@ -23,19 +24,39 @@ if [ "$ABLATION" = 1 ]; then
   $PY benchmarks/sweep.py report $grid --out $out --metrics eval_return_mean --x wall_s --suffix _wall >/dev/null
 fi
 
+# What every trial keeps fixed on top of the YAML entry (not searched): CG 25 steps, TRPO's, not the GAETRPO
+# default of 15, the one change of the ablation whose mean was below the base's on both tasks; on Walker2d-v5 its
+# seed 1 failed with CG 15, as the base's did, while every other single change rescued that seed.
+FIXED=${FIXED:-cg_max_steps:25}
+# Two trials queued first in each study (benchmarks/tuning.py enqueue; a rerun queues nothing new): the -v5
+# entry as it stood before the search, and the ablation's best single change (the base with the Eq. 26 critic
+# at ε = 0.2; λ = 0.96, the sampler's nearest value to the base's 0.95; δ of TRPO's mean KL 0.01 summed over the
+# action dimensions, 0.03 on Hopper-v5 and 0.06 on Walker2d-v5).
+anchors() {  # env id -> "label|params" lines
+  local kl=0.03
+  [ "$1" = Walker2d-v5 ] && kl=0.06
+  echo 'entry before the search|{"gae_lambda": 0.98, "vf_lambda": 1.0, "target_kl": 0.01, "vf_target_kl": 0.05, "n_steps_pow": 10, "net_arch": "paper", "activation_fn": "relu", "log_std_init": 0.0}'
+  echo "ablation: base with the trust-region critic, eps 0.2|{\"gae_lambda\": 0.96, \"vf_lambda\": 0.95, \"target_kl\": $kl, \"vf_target_kl\": 0.2, \"n_steps_pow\": 10, \"net_arch\": \"small\", \"activation_fn\": \"tanh\", \"log_std_init\": 0.0}"
+}
+
 tune() {  # env id
   local env=$1 study="gae_trpo-$1" storage="$TUNING/$1.log"
   mkdir -p "$TUNING"
   if [ -f "$storage" ]; then
     $PY benchmarks/tuning.py release "$storage" --study "$study" || true  # no study yet: nothing to release
   fi
+  local line
+  while IFS= read -r line; do
+    $PY benchmarks/tuning.py enqueue "$storage" --study "$study" --label "${line%%|*}" --params "${line#*|}" || return $?
+  done < <(anchors "$env")
   local pids=()
   for runner in 1 2; do
     $PY -m sb3_gae train --algo gae_trpo --env "$env" -optimize --max-total-trials "$TRIALS" --n-trials "$TRIALS" \
       -n "$BUDGET" --n-evaluations 10 --eval-episodes 5 --sampler tpe --pruner median --n-startup-trials 8 \
-      --storage "$storage" --study-name "$study" -f "logs/tuning/$env" > "logs/tuning_${env}_$runner.log" 2>&1 &
+      --storage "$storage" --study-name "$study" -params $FIXED -f "logs/tuning/$env" \
+      > "logs/tuning_${env}_$runner.log" 2>&1 &
     pids+=($!)
-    sleep 30  # the first runner creates the study
+    sleep 5
   done
   local status=0
   for pid in "${pids[@]}"; do wait "$pid" || status=$?; done

@@ -1,0 +1,21 @@
+# Issue 15, item 3: GAETRPO with its tuned Hopper-v5 and Walker2d-v5 entries (zoo_hyperparams/gae_trpo.yml, from
+# the Optuna searches of benchmarks/issue15_queue.sh: benchmarks/results/tuning/<env>/best.json) against rl-zoo's
+# tuned sb3-contrib TRPO and SB3 PPO (zoo_hyperparams/trpo.yml, ppo.yml: copies of rl-zoo3's -v4 entries), each
+# through rl-zoo3's own machinery (`sb3-gae train --algo ...`). 1M steps; 5 seeds that no earlier grid used (the
+# search's trials are unseeded); a deterministic evaluation of 5 episodes every 25 000 steps, as peers_mujoco.yml.
+# Run it only once the tuned entries are in gae_trpo.yml: a cell's id covers its grid definition, not the entry.
+#   python benchmarks/sweep.py run benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --workers 2
+#   python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned \
+#       --metrics eval_return_mean --x timesteps
+#   python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned \
+#       --metrics eval_return_mean --x wall_s --suffix _wall
+name: peers_mujoco_tuned
+envs: [Hopper-v5, Walker2d-v5]
+n_timesteps: 1000000
+seeds: [3, 4, 5, 6, 7]
+eval: {freq: 25000, episodes: 5}
+summary_metric: eval_return_mean
+variants:
+  - {label: "GAETRPO (tuned zoo entry)", algo: "zoo:gae_trpo"}
+  - {label: "TRPO (zoo)", algo: "zoo:trpo"}
+  - {label: "PPO (zoo)", algo: "zoo:ppo"}

@@ -48,6 +48,48 @@ def results_from_csv(path: Path) -> list[dict[str, Any]]:
     ]  # fmt: skip
 
 
+def run_scores(run: dict[str, Any], last_fraction: float = 0.1, key: str = "return_mean") -> tuple[float, float] | None:
+    """One run's final ``key`` (the mean of the last 10 % of its finite curve values) and its area under the curve
+    (the mean of them all); None when the curve has no finite value."""
+    values = np.array([row.get(key, np.nan) for row in run["curve"]], dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return None
+    tail = max(1, round(last_fraction * values.size))
+    return float(values[-tail:].mean()), float(values.mean())
+
+
+def paired_differences(
+    results: list[dict[str, Any]], baseline: str, last_fraction: float = 0.1, key: str = "return_mean"
+) -> dict[tuple[str, str], dict[str, Any]]:
+    """
+    Per (env, variant): the variant's final ``key`` minus the baseline's *on the same seed*, over the seeds both ran
+    (their runs share the seed's environment resets and, for the same network, the initial weights): the mean of
+    the per-seed differences, its standard error (their std over seeds / √n), n, and on how many seeds the variant
+    finished above the baseline.
+    """
+    finals: dict[tuple[str, str], dict[int, float]] = {}
+    for r in results:
+        scores = run_scores(r, last_fraction, key)
+        if scores is not None:
+            finals.setdefault((r["env"], r["label"]), {})[int(r["seed"])] = scores[0]
+    out = {}
+    for (env, label), by_seed in finals.items():
+        base = finals.get((env, baseline))
+        if label == baseline or base is None:
+            continue
+        seeds = sorted(set(by_seed) & set(base))
+        diffs = np.array([by_seed[seed] - base[seed] for seed in seeds], dtype=float)
+        n = len(seeds)
+        out[(env, label)] = {
+            "paired_seeds": n,
+            "paired_final_diff": float(diffs.mean()) if n else float("nan"),
+            "paired_final_diff_se": float(diffs.std(ddof=1) / np.sqrt(n)) if n > 1 else float("nan"),
+            "paired_above": int((diffs > 0).sum()),
+        }
+    return out
+
+
 def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: str = "return_mean") -> list[dict[str, Any]]:
     """Per (env, label): final ``key`` (mean of the last 10 % of curve rows) and area under the curve, over seeds."""
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -57,13 +99,10 @@ def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: st
     for (env, label), runs in sorted(groups.items()):
         finals, aucs = [], []
         for r in runs:
-            returns = np.array([row.get(key, np.nan) for row in r["curve"]], dtype=float)
-            returns = returns[np.isfinite(returns)]
-            if returns.size == 0:
-                continue
-            tail = max(1, round(last_fraction * returns.size))
-            finals.append(returns[-tail:].mean())
-            aucs.append(returns.mean())
+            scores = run_scores(r, last_fraction, key)
+            if scores is not None:
+                finals.append(scores[0])
+                aucs.append(scores[1])
         n = len(finals)
         rows.append(
             {
@@ -110,22 +149,32 @@ def baseline_differences(rows: list[dict[str, Any]], baseline: str) -> list[dict
     return out
 
 
-def _baseline_lines(rows: list[dict[str, Any]], baseline: str) -> list[str]:
+def _baseline_lines(
+    rows: list[dict[str, Any]], baseline: str, paired: dict[tuple[str, str], dict[str, Any]] | None = None
+) -> list[str]:
     diffs = baseline_differences(rows, baseline)
     if not diffs:
         return []
+    paired = paired or {}
     lines = [
         "",
         f"Each variant minus the baseline `{baseline}` (negative: the change costs return), most costly first; "
-        "± is the standard error of the difference.",
+        "± is the standard error of the difference. Δ final is of the two means (independent runs); "
+        "paired by seed, of each seed's two runs, over the seeds both ran (n), with the number of those seeds on "
+        "which the variant finished above the baseline.",
         "",
-        "| env | variant | seeds | Δ final (± s.e.) | Δ area under curve (± s.e.) | wall time × baseline |",
-        "|---|---|---|---|---|---|",
+        "| env | variant | seeds | Δ final (± s.e.) | Δ final paired by seed (± s.e.; above / n) "
+        "| Δ area under curve (± s.e.) | wall time × baseline |",
+        "|---|---|---|---|---|---|---|",
     ]
     for d in diffs:
+        p = paired.get((d["env"], d["label"]))
+        pair = "–" if p is None else (
+            f"{p['paired_final_diff']:+.1f} ± {p['paired_final_diff_se']:.1f}; {p['paired_above']} / {p['paired_seeds']}"
+        )  # fmt: skip
         lines.append(
             f"| {d['env']} | {d['label']} | {d['seeds']} | {d['final_diff']:+.1f} ± {d['final_diff_se']:.1f} "
-            f"| {d['auc_diff']:+.1f} ± {d['auc_diff_se']:.1f} | {d['wall_ratio']:.2f} |"
+            f"| {pair} | {d['auc_diff']:+.1f} ± {d['auc_diff_se']:.1f} | {d['wall_ratio']:.2f} |"
         )
     return lines
 
@@ -252,7 +301,8 @@ def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iterat
             f"| {r['wall_s_mean']:.0f} |"
         )
     if grid.get("baseline"):
-        lines += _baseline_lines(rows, str(grid["baseline"]))
+        paired = paired_differences(results, str(grid["baseline"]), key=key)
+        lines += _baseline_lines(rows, str(grid["baseline"]), paired)
     lines += ["", *lambda_verdicts(rows)]
     table = "\n".join(lines)
     (out / "summary.md").write_text(table + "\n")

@@ -21,7 +21,7 @@ from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
 # isort: off
 from sweep_helpers import SWEEP  # puts benchmarks/ on sys.path
 from sweep_grid import cells, load_grid, zoo_entry
-from sweep_report import baseline_differences
+from sweep_report import _baseline_lines, baseline_differences, paired_differences, summarise
 
 # isort: on
 
@@ -258,6 +258,35 @@ def test_baseline_differences_sorted_most_costly_first():
     assert y["final_diff"] == -40.0 and y["final_diff_se"] == 3.0 and y["auc_diff"] == 5.0
     assert x["final_diff"] == 30.0 and x["final_diff_se"] == 5.0  # √(4² + 3²)
     assert x["auc_diff_se"] == pytest.approx(math.sqrt(5.0)) and x["wall_ratio"] == 2.0 and y["wall_ratio"] == 0.5
+
+
+def _run(env, label, seed, finals):
+    """A result whose curve is 10 rows: 9 of value 0, then ``finals`` (its last 10 %: the final value)."""
+    return {"env": env, "label": label, "seed": seed, "wall_s": 1.0,
+            "curve": [{"eval_return_mean": 0.0}] * 9 + [{"eval_return_mean": finals}]}  # fmt: skip
+
+
+def test_paired_differences_by_seed():
+    """Per-seed differences: a seed that is hard for both variants cancels out, as it does not in the means."""
+    results = [_run("A", "base", s, v) for s, v in [(0, 4800.0), (1, 1700.0), (2, 4000.0)]]
+    results += [_run("A", "x", s, v) for s, v in [(0, 4900.0), (1, 1900.0), (2, 4300.0), (3, 9999.0)]]
+    results += [_run("A", "y", 0, 100.0), _run("B", "x", 0, 1.0)]  # y: one common seed; B: no baseline
+    paired = paired_differences(results, "base", key="eval_return_mean")
+    assert set(paired) == {("A", "x"), ("A", "y")}
+    x = paired[("A", "x")]  # seeds 0-2 only (the base has no seed 3): differences 100, 200, 300
+    assert x["paired_seeds"] == 3 and x["paired_above"] == 3
+    assert x["paired_final_diff"] == pytest.approx(200.0)
+    assert x["paired_final_diff_se"] == pytest.approx(100.0 / math.sqrt(3))  # std 100 of (100, 200, 300)
+    y = paired[("A", "y")]
+    assert (y["paired_seeds"], y["paired_above"], y["paired_final_diff"]) == (1, 0, -4700.0)
+    assert math.isnan(y["paired_final_diff_se"])
+    rows = summarise([r for r in results if r["seed"] < 3], key="eval_return_mean")
+    unpaired = {d["label"]: d for d in baseline_differences(rows, "base")}["x"]
+    assert unpaired["final_diff"] == pytest.approx(200.0)  # the same mean difference, 10x the standard error
+    assert unpaired["final_diff_se"] > 10 * x["paired_final_diff_se"]
+    table = "\n".join(_baseline_lines(rows, "base", paired))
+    # unpaired: √(929.2² + 916.5²), the s.e. of (4800, 1700, 4000) and (4900, 1900, 4300)
+    assert "| A | x | 3 | +200.0 ± 1305.1 | +200.0 ± 57.7; 3 / 3 |" in table
 
 
 @pytest.mark.parametrize(

@@ -29,13 +29,13 @@ fi
 # seed 1 failed with CG 15, as the base's did, while every other single change rescued that seed.
 FIXED=${FIXED:-cg_max_steps:25}
 # Two trials queued first in each study (benchmarks/tuning.py enqueue; a rerun queues nothing new): the -v5
-# entry as it stood before the search, and the ablation's best single change (the base with the Eq. 26 critic
+# entry as it stood before the search (with CG 25, as every trial), and the ablation's best single change (the base with the Eq. 26 critic
 # at ε = 0.2; λ = 0.96, the sampler's nearest value to the base's 0.95; δ of TRPO's mean KL 0.01 summed over the
 # action dimensions, 0.03 on Hopper-v5 and 0.06 on Walker2d-v5).
 anchors() {  # env id -> "label|params" lines
   local kl=0.03
   [ "$1" = Walker2d-v5 ] && kl=0.06
-  echo 'entry before the search|{"gae_lambda": 0.98, "vf_lambda": 1.0, "target_kl": 0.01, "vf_target_kl": 0.05, "n_steps_pow": 10, "net_arch": "paper", "activation_fn": "relu", "log_std_init": 0.0}'
+  echo 'entry before the search, CG 25|{"gae_lambda": 0.98, "vf_lambda": 1.0, "target_kl": 0.01, "vf_target_kl": 0.05, "n_steps_pow": 10, "net_arch": "paper", "activation_fn": "relu", "log_std_init": 0.0}'
   echo "ablation: base with the trust-region critic, eps 0.2|{\"gae_lambda\": 0.96, \"vf_lambda\": 0.95, \"target_kl\": $kl, \"vf_target_kl\": 0.2, \"n_steps_pow\": 10, \"net_arch\": \"small\", \"activation_fn\": \"tanh\", \"log_std_init\": 0.0}"
 }
 

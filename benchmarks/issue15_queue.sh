@@ -29,9 +29,9 @@ fi
 # seed 1 failed with CG 15, as the base's did, while every other single change rescued that seed.
 FIXED=${FIXED:-cg_max_steps:25}
 # Two trials queued first in each study (benchmarks/tuning.py enqueue; a rerun queues nothing new): the -v5
-# entry as it stood before the search (with CG 25, as every trial), and the ablation's best single change (the base with the Eq. 26 critic
-# at ε = 0.2; λ = 0.96, the sampler's nearest value to the base's 0.95; δ of TRPO's mean KL 0.01 summed over the
-# action dimensions, 0.03 on Hopper-v5 and 0.06 on Walker2d-v5).
+# entry as it stood before the search (with CG 25, as every trial), and the ablation's best single change (the
+# base with the Eq. 26 critic at ε = 0.2; λ = 0.96, the sampler's nearest value to the base's 0.95; δ of TRPO's
+# mean KL 0.01 summed over the action dimensions, 0.03 on Hopper-v5 and 0.06 on Walker2d-v5).
 anchors() {  # env id -> "label|params" lines
   local kl=0.03
   [ "$1" = Walker2d-v5 ] && kl=0.06

@@ -4,6 +4,7 @@ import argparse
 import inspect
 import math
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -193,10 +194,22 @@ def test_each_variant_differs_from_the_base_in_exactly_what_it_names(env):
     assert "params" not in grid_variants["GAETRPO (zoo)"] and grid_variants["GAETRPO (zoo)"]["algo"] == "zoo:gae_trpo"
 
 
+def ablated_entry(env: str) -> dict:
+    """The ``gae_trpo`` entry the ablation's ``GAETRPO (zoo)`` cells ran, from their committed run records (the
+    same in every seed's), not today's zoo file: issue 15 changed the -v5 entries after the ablation."""
+    import json
+
+    runs = Path(SWEEP).parent / "results" / "mujoco_ablation" / "runs"
+    records = [json.loads(f.read_text()) for f in sorted(runs.glob(f"{env}__GAETRPO_zoo___seed*.json"))]
+    entries = [r["zoo_entry"] for r in records if "zoo_entry" in r]  # the first records predate the key
+    assert len(entries) >= 2 and all(e == entries[0] for e in entries)
+    return entries[0]
+
+
 @pytest.mark.parametrize("env", ENVS)
 def test_the_changes_go_toward_the_gaetrpo_entry(env):
     """Each changed value is the GAETRPO entry's (the entry's key, else GAETRPO's default, else the paper's net)."""
-    entry, gaetrpo_defaults = zoo("gae_trpo", env), defaults(GAETRPO)
+    entry, gaetrpo_defaults = ablated_entry(env), defaults(GAETRPO)
 
     def effective(key):
         return entry.get(key, gaetrpo_defaults[key])

@@ -70,30 +70,53 @@ GaeTARS-v0:
   curvature_sub_sampling_factor: 1
   gae_lambda: 0.98         # Paper Fig. 5: λ = 0.98 fastest; λ = 1 reached a comparable final policy
 
-# === Gymnasium MuJoCo -v5 tasks (not in the paper; untuned) ===
-# Batch and normalization follow rl-zoo3's TRPO MuJoCo settings (zoo trpo.yml, *-v4 entries: 2 envs ×
-# 1024 steps, VecNormalize) so that gae_trpo, trpo and ppo compare on the same footing;
-# λ = 0.98 is the paper's best value on its locomotion tasks.
+# === Gymnasium MuJoCo -v5 tasks (not in the paper) ===
+# One recipe, from issue 15's ablation on Hopper-v5 and Walker2d-v5 (3 seeds × 1M steps;
+# benchmarks/results/mujoco_ablation/README.md): the zoo's TRPO settings with the paper's critic. That is
+# rl-zoo3's tuned sb3-contrib TRPO entry for the env (zoo_hyperparams/trpo.yml, copies of the zoo's -v4 entries:
+# VecNormalize, 2 envs × 1024 steps, λ = 0.95, SB3's 64 × 64 tanh network with log-std 0, CG 25 steps) with the
+# value function fitted by one Eq. 26 trust-region step at ε = 0.2 toward TD(λ) targets, λ_v = λ (paper §5
+# footnote; sb3-contrib's TRPO fits its Adam critic to the same targets). This is the ablation's
+# "critic: trust region eps=0.2" variant.
+# δ and the CG damping: sb3-contrib's TRPO bounds the KL averaged over the action dimensions, GAETRPO the summed
+# KL (the TRPO paper's). Each entry therefore sets δ = the zoo's δ × d and damping = 0.1 × d, for its d action
+# dimensions; GAETRPO's policy step is then TRPO's to float rounding (tests/test_ablation_grid.py).
 InvertedPendulum-v5: &mujoco-v5
   <<: *gae-defaults
   normalize: true
   n_envs: 2
   n_steps: 1024
   n_timesteps: !!float 1e6
-  gae_lambda: 0.98
+  gae_lambda: 0.95         # zoo TRPO
+  vf_lambda: 0.95          # TD(λ) targets at λ_v = λ (paper §5 footnote)
+  vf_target_kl: 0.2        # ε of Eq. 26 (the ablation: above 0.05 in area under the curve on both tasks)
+  cg_max_steps: 25         # zoo TRPO (GAETRPO's default of 15 lost return on both tasks in the ablation)
+  target_kl: 0.01          # d = 1: the zoo's 0.01 on the mean KL
+  cg_damping: 0.1
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=0.0)"
 
 Hopper-v5:
   <<: *mujoco-v5
+  target_kl: 0.03          # d = 3
+  cg_damping: 0.3
 
 Walker2d-v5:
   <<: *mujoco-v5
+  target_kl: 0.06          # d = 6
+  cg_damping: 0.6
 
 HalfCheetah-v5:
   <<: *mujoco-v5
+  target_kl: 0.24          # d = 6: the zoo's HalfCheetah δ of 0.04 on the mean KL
+  cg_damping: 0.6
 
 Ant-v5:
   <<: *mujoco-v5
+  target_kl: 0.08          # d = 8
+  cg_damping: 0.8
 
 Humanoid-v5:
   <<: *mujoco-v5
+  target_kl: 0.17          # d = 17
+  cg_damping: 1.7
   n_timesteps: !!float 2e6

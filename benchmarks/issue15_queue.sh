@@ -25,13 +25,13 @@ if [ "$ABLATION" = 1 ]; then
 fi
 
 # What every trial keeps fixed on top of the YAML entry (not searched): CG 25 steps, TRPO's, not the GAETRPO
-# default of 15, the one change of the ablation whose mean was below the base's on both tasks; on Walker2d-v5 its
-# seed 1 failed with CG 15, as the base's did, while every other single change rescued that seed.
+# default of 15, the one change of the ablation whose mean was below the base's on both tasks. The -v5 recipe
+# has it too; it stays explicit here, so that the searches do not depend on the entry for it.
 FIXED=${FIXED:-cg_max_steps:25}
 # Three trials queued first in each study (benchmarks/tuning.py enqueue; a rerun queues nothing new):
 # - the -v5 entry as it stood before the search (with CG 25, as every trial);
-# - the base with the Eq. 26 critic at ε = 0.2, the ablation's best single change on the area under the curve
-#   (λ = 0.96, the sampler's nearest value to the base's 0.95; δ of TRPO's mean KL 0.01 summed over the action
+# - the base with the Eq. 26 critic at ε = 0.2, the ablation's best single change on the area under the curve,
+#   which is the -v5 recipe of zoo_hyperparams/gae_trpo.yml (δ of TRPO's mean KL 0.01 summed over the action
 #   dimensions, 0.03 on Hopper-v5 and 0.06 on Walker2d-v5);
 # - the base with its two best single changes on Hopper-v5's final return (3 of 3 seeds above the base each):
 #   the Eq. 26 critic at ε = 0.05 and δ = 0.01 on the summed KL.
@@ -39,8 +39,8 @@ anchors() {  # env id -> "label|params" lines
   local kl=0.03
   [ "$1" = Walker2d-v5 ] && kl=0.06
   echo 'entry before the search, CG 25|{"gae_lambda": 0.98, "vf_lambda": 1.0, "target_kl": 0.01, "vf_target_kl": 0.05, "n_steps_pow": 10, "net_arch": "paper", "activation_fn": "relu", "log_std_init": 0.0}'
-  echo "ablation: base with the trust-region critic, eps 0.2|{\"gae_lambda\": 0.96, \"vf_lambda\": 0.95, \"target_kl\": $kl, \"vf_target_kl\": 0.2, \"n_steps_pow\": 10, \"net_arch\": \"small\", \"activation_fn\": \"tanh\", \"log_std_init\": 0.0}"
-  echo 'ablation: base with the trust-region critic eps 0.05 and delta 0.01 summed|{"gae_lambda": 0.96, "vf_lambda": 0.95, "target_kl": 0.01, "vf_target_kl": 0.05, "n_steps_pow": 10, "net_arch": "small", "activation_fn": "tanh", "log_std_init": 0.0}'
+  echo "the -v5 recipe: base with the trust-region critic, eps 0.2|{\"gae_lambda\": 0.95, \"vf_lambda\": 0.95, \"target_kl\": $kl, \"vf_target_kl\": 0.2, \"n_steps_pow\": 10, \"net_arch\": \"small\", \"activation_fn\": \"tanh\", \"log_std_init\": 0.0}"
+  echo 'ablation: base with the trust-region critic eps 0.05 and delta 0.01 summed|{"gae_lambda": 0.95, "vf_lambda": 0.95, "target_kl": 0.01, "vf_target_kl": 0.05, "n_steps_pow": 10, "net_arch": "small", "activation_fn": "tanh", "log_std_init": 0.0}'
 }
 
 tune() {  # env id

@@ -212,6 +212,21 @@ def test_peers():
     assert abs(gae["final_return_mean"] - ppo["final_return_mean"]) < gae["final_return_se"] + ppo["final_return_se"]
 
 
+def test_mujoco_ablation():
+    text = bullet("What costs GAETRPO on Gymnasium's MuJoCo tasks")
+    assert grid("mujoco_ablation")["n_timesteps"] == 1_000_000 and "3 seeds × 1M steps" in text
+    rows = summary("mujoco_ablation")
+    critic = "critic: trust region eps=0.2"
+    for env in ("Hopper-v5", "Walker2d-v5"):
+        base, tr = rows[(env, "base: TRPO settings")], rows[(env, critic)]
+        assert base["seeds"] == tr["seeds"] == 3
+        for row in (base, tr):
+            assert f"{row['final_return_mean']:.0f} ± {row['final_return_se']:.0f}" in text, (env, row["label"])
+        assert tr["final_return_mean"] > base["final_return_mean"]  # "a gain, not the cost"
+        assert f"{tr['wall_s_mean'] / base['wall_s_mean']:.2f}×" in text, env
+    # "The -v5 entries now use that recipe": tests/test_mujoco_recipe.py
+
+
 def throughput_rows(path: Path) -> dict[tuple[str, int, str], dict[str, Any]]:
     results = json.loads(path.read_text(encoding="utf-8"))["results"]
     return {(r["env"], r["n_envs"], r["algo"]): r for r in results}

@@ -430,6 +430,20 @@ class RandomPolicy:
         return self
 
 
+def configured_entry(cell: Cell, folder: Path) -> dict[str, Any]:
+    """
+    The zoo entry the cell's training read: its ``conf.yml``, written when the run (or its first attempt) started.
+    The zoo file may have changed during a long run. Reading it again at the end would record an entry the run
+    never used. Without a ``conf.yml`` (a random-policy cell), it is the entry as of now.
+    """
+    conf = folder / "conf.yml"
+    if conf.exists():
+        entry = (yaml.safe_load(conf.read_text()) or {}).get(cell.env)
+        if isinstance(entry, dict):
+            return entry
+    return zoo_entry(cell)
+
+
 def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     """
     Train one cell (continuing its checkpoint when an earlier attempt was stopped) and write its result.
@@ -458,7 +472,7 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
         "params": cell.params,
         "seed": cell.seed,
         "n_timesteps": cell.n_timesteps,
-        "zoo_entry": zoo_entry(cell),  # what the run was configured with (see stale_results)
+        "zoo_entry": configured_entry(cell, folder),  # what the run was configured with (see stale_results)
         "wall_s": float(curve[-1]["wall_s"]) if curve else time.perf_counter() - start,
         "curve": curve,
         "versions": _versions(),

@@ -335,3 +335,25 @@ def test_swallowed_sigterm_still_stops_before_the_next_cell(tmp_path, monkeypatc
     assert sweep.main(["run", str(grid), "--out", str(out)]) == 130
     assert "interrupted: 0/4 done" in capsys.readouterr().out and not results(out)
     assert not (out / "cells").exists()  # no cell was claimed or started
+
+
+def test_record_keeps_the_entry_the_run_read_when_the_zoo_file_changes_during_it(tmp_path, monkeypatch):
+    """A zoo cell's record has the entry of its conf.yml (written as it started), not the zoo file read at its end."""
+    import sweep_grid
+
+    grid = {"name": "g", "envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [{"label": "z", "algo": "zoo:gae_trpo"}]}
+    (cell,) = cells(grid)
+    before = dict(zoo_entry(cell))
+    changed = {**sweep_grid._zoo_base_entry("gae_trpo", "CartPole-v1"), "gae_lambda": 0.5}
+
+    def train(cell, grid, folder):  # writes conf.yml as the real one does, then the file changes mid-run
+        train_command(cell, grid, folder)
+        monkeypatch.setattr(sweep_grid, "_zoo_base_entry", lambda algo, env: dict(changed))
+        return folder
+
+    monkeypatch.setattr(sweep_grid, "run_train", train)
+    monkeypatch.setattr(sweep_grid, "zoo_curve", lambda cell, run_dir: [{"timesteps": 64, "wall_s": 1.0}])
+    result = sweep_grid.run_cell(cell, grid, tmp_path)
+    assert result["zoo_entry"] == before and before["gae_lambda"] != 0.5
+    assert zoo_entry(cell)["gae_lambda"] == 0.5  # the zoo file as of now differs...
+    assert sweep_grid.stale_results(grid, [result]) == {cell.cell_id: ["gae_lambda"]}  # ...and the report says so

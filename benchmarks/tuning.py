@@ -12,7 +12,8 @@ trial, so this script reads the study from the storage instead:
   only the trials that exist. Run it only while no search of the study is running;
 - ``enqueue``: a trial with given parameters (``--params`` JSON, the sampler's own names and values) is queued in the
   study, created if it does not exist yet, so that the search's runners train it first (Optuna's
-  ``enqueue_trial``; a trial with the same parameters already in the study is not queued again). The parameters
+  ``enqueue_trial``; a trial with the same parameters waiting, running or finished in the study is not queued again,
+  one that failed, for instance released after its search was killed, is). The parameters
   are checked against :func:`sb3_gae.zoo.sample_gae_trpo_params`'s own distributions.
 
     sb3-gae train --algo gae_trpo --env Hopper-v5 -optimize --max-total-trials 24 --n-trials 24 -n 1000000 \\
@@ -80,9 +81,14 @@ def enqueue(storage: str, study_name: str, params: dict[str, Any], label: str | 
     study = optuna.create_study(
         study_name=study_name, storage=_backend(storage, create=True), load_if_exists=True, direction="maximize"
     )
-    before = len(study.get_trials(deepcopy=False))
-    study.enqueue_trial(params, user_attrs={"enqueued": label or "enqueued"}, skip_if_exists=True)
-    return len(study.get_trials(deepcopy=False)) > before
+    # Optuna's own skip_if_exists also counts FAIL trials, and a killed search's queued trial ends FAIL (release):
+    # it must be queued again, so only the trials still waiting, running or finished count here
+    alive = (TrialState.WAITING, TrialState.RUNNING, TrialState.COMPLETE, TrialState.PRUNED)
+    for trial in study.get_trials(deepcopy=False, states=alive):
+        if trial.system_attrs.get("fixed_params", trial.params) == params:
+            return False
+    study.enqueue_trial(params, user_attrs={"enqueued": label or "enqueued"})
+    return True
 
 
 def _duration_s(trial: FrozenTrial) -> float | None:

@@ -97,11 +97,25 @@ def test_enqueue_queues_one_trial_that_the_sampler_then_draws(tmp_path: Path, ca
     assert kwargs["policy_kwargs"]["net_arch"] == {"pi": [64, 64], "vf": [64, 64]}
     assert kwargs["policy_kwargs"]["log_std_init"] == -0.5
     study.tell(trial, 2500.0)
+    assert main(args) == 0 and capsys.readouterr().out.startswith("already in the study: ")  # finished: not again
     out_dir = tmp_path / "summary"
     assert main(["summary", str(journal), "--study", "s", "--out", str(out_dir)]) == 0
     assert json.loads((out_dir / "best.json").read_text())["enqueued"] == "ablation recipe"
     assert "| 1 | 0 | 2500.0 |" in (out_dir / "summary.md").read_text()
     assert "ablation recipe" in (out_dir / "trials.csv").read_text()
+
+
+def test_a_queued_trial_that_failed_is_queued_again(tmp_path: Path) -> None:
+    """A killed search leaves its queued trial RUNNING, `release` marks it FAIL: the next enqueue queues it anew."""
+    journal = str(tmp_path / "study.log")
+    args = ["enqueue", journal, "--study", "s", "--params", json.dumps(RECIPE), "--label", "anchor"]
+    assert main(args) == 0
+    study = load_study(journal, "s")
+    study.ask()  # a runner takes it and is killed
+    assert main(["release", journal, "--study", "s"]) == 0
+    assert main(args) == 0 and main(args) == 0  # queued once more, not twice
+    states = [t.state for t in load_study(journal, "s").trials]
+    assert states == [TrialState.FAIL, TrialState.WAITING]
 
 
 @pytest.mark.parametrize(

@@ -5,7 +5,7 @@
 #      storage under benchmarks/results/tuning/, 2 runners sharing one study, 24 trials of 1M steps in all),
 #      then each study's summary (benchmarks/tuning.py).
 # Trials a killed runner left RUNNING are released before a search starts again (no runner is alive then); three
-# trials are queued first (anchors below) and every trial keeps $FIXED on top of the entry.
+# trials are queued first (anchors below). CG 25 steps (not searched) is the -v5 entries' own value.
 # The tuned entries go into zoo_hyperparams/gae_trpo.yml by hand (from best.json), before the peers grid.
 set -u
 cd "$(dirname "$0")/.."
@@ -24,12 +24,9 @@ if [ "$ABLATION" = 1 ]; then
   $PY benchmarks/sweep.py report $grid --out $out --metrics eval_return_mean --x wall_s --suffix _wall >/dev/null
 fi
 
-# What every trial keeps fixed on top of the YAML entry (not searched): CG 25 steps, TRPO's, not the GAETRPO
-# default of 15, the one change of the ablation whose mean was below the base's on both tasks. The -v5 recipe
-# has it too; it stays explicit here, so that the searches do not depend on the entry for it.
-FIXED=${FIXED:-cg_max_steps:25}
 # Three trials queued first in each study (benchmarks/tuning.py enqueue; a rerun queues nothing new):
-# - the -v5 entry as it stood before the search (with CG 25, as every trial);
+# - the old -v5 entry's values of what the search samples (λ 0.98, λ_v 1, δ 0.01, ε 0.05, the paper's net), on
+#   today's entry (CG 25 and the scaled damping, as every trial);
 # - the base with the Eq. 26 critic at ε = 0.2, the ablation's best single change on the area under the curve,
 #   which is the -v5 recipe of zoo_hyperparams/gae_trpo.yml (δ of TRPO's mean KL 0.01 summed over the action
 #   dimensions, 0.03 on Hopper-v5 and 0.06 on Walker2d-v5);
@@ -57,7 +54,7 @@ tune() {  # env id
   for runner in 1 2; do
     $PY -m sb3_gae train --algo gae_trpo --env "$env" -optimize --max-total-trials "$TRIALS" --n-trials "$TRIALS" \
       -n "$BUDGET" --n-evaluations 10 --eval-episodes 5 --sampler tpe --pruner median --n-startup-trials 8 \
-      --storage "$storage" --study-name "$study" -params $FIXED -f "logs/tuning/$env" \
+      --storage "$storage" --study-name "$study" -f "logs/tuning/$env" \
       > "logs/tuning_${env}_$runner.log" 2>&1 &
     pids+=($!)
     sleep 5

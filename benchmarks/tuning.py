@@ -64,7 +64,7 @@ def enqueue(storage: str, study_name: str, params: dict[str, Any], label: str | 
     Queue a trial of ``params`` (the sampler's names and values) in the study, creating it as rl-zoo3 does
     (``direction="maximize"``) when it does not exist.
 
-    :return: whether a trial was queued (False: one with the same parameters was already in the study)
+    :return: whether a trial was queued (False: one with the same parameters is waiting, running or finished)
     :raises ValueError: a name the sampler does not draw, or a value outside its distribution
     """
     distributions = sampler_distributions()

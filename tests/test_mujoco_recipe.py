@@ -6,31 +6,22 @@ import argparse
 import sys
 from pathlib import Path
 
-import gymnasium as gym
-import numpy as np
 import pytest
 import torch as th
 import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 from sweep_grid import cells, load_grid, zoo_entry
+from test_ablation_grid import action_dims
+from test_ablation_grid import zoo as entry
 
 from sb3_gae import GAETRPO
-from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
+from sb3_gae.zoo import hyperparams_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 #: the -v5 entries that keep the recipe; Hopper-v5 and Walker2d-v5 join them until their searches are done
 RECIPE_ENVS = ["InvertedPendulum-v5", "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5"]
 ABLATED = "critic: trust region eps=0.2"
-
-
-def entry(algo: str, env: str) -> dict:
-    return dict(load_hyperparams_file(hyperparams_dir() / f"{algo}.yml")[env])
-
-
-def action_dims(env: str) -> int:
-    with gym.make(env) as made:
-        return int(np.prod(made.action_space.shape))
 
 
 def build(env: str, conf: Path, folder: Path) -> GAETRPO:

@@ -95,10 +95,19 @@ InvertedPendulum-v5: &mujoco-v5
   cg_damping: 0.1
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.Tanh, log_std_init=0.0)"
 
+# Tuned (issue 15, item 3): the recipe with the best trial of `sb3-gae train -optimize` (Optuna TPE, median
+# pruner, 24 trials × 1M steps, one unseeded run each, CG 25 and the damping below in every trial;
+# benchmarks/results/tuning/Hopper-v5/: best.json, summary.md). Trial 19 ended at 3685 (its last evaluation);
+# the recipe's own trial at 3327. The four best trials (3614–3685) share λ ≈ 0.95, λ_v = 0.95, 64 × 64, log-std
+# 0, a δ of 0.002–0.01 and an ε of 0.05–0.08: smaller steps than the recipe's.
 Hopper-v5:
   <<: *mujoco-v5
-  target_kl: 0.03          # d = 3
-  cg_damping: 0.3
+  n_steps: 256             # trial 19: 2 × 256 steps per iteration
+  gae_lambda: 0.94         # trial 19
+  target_kl: 0.003843152360310671  # trial 19 (δ on the KL summed over the d = 3 action dimensions)
+  vf_target_kl: 0.0757531977349632  # trial 19
+  cg_damping: 0.3          # d = 3 (every trial's)
+  policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ReLU, log_std_init=0.0)"  # trial 19
 
 Walker2d-v5:
   <<: *mujoco-v5

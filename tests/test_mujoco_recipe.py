@@ -23,7 +23,7 @@ from sb3_gae.zoo import hyperparams_dir
 ROOT = Path(__file__).resolve().parents[1]
 V5_ENVS = ["InvertedPendulum-v5", "Hopper-v5", "Walker2d-v5", "HalfCheetah-v5", "Ant-v5", "Humanoid-v5"]
 #: the -v5 entries tuned on top of the recipe by issue 15's searches (benchmarks/results/tuning/<env>/best.json)
-TUNED_ENVS = ["Hopper-v5"]
+TUNED_ENVS = ["Hopper-v5", "Walker2d-v5"]
 ABLATED = "critic: trust region eps=0.2"
 TUNING = ROOT / "benchmarks" / "results" / "tuning"
 

@@ -109,10 +109,15 @@ Hopper-v5:
   cg_damping: 0.3          # d = 3 (every trial's)
   policy_kwargs: "dict(net_arch=dict(pi=[64, 64], vf=[64, 64]), activation_fn=nn.ReLU, log_std_init=0.0)"  # trial 19
 
+# Tuned (issue 15, item 3), as Hopper-v5 above (benchmarks/results/tuning/Walker2d-v5/): trial 15 ended at 5360,
+# the recipe's own trial at 4977, the queued ε 0.05 / δ 0.01 trial at 5213. Only the batch and the two step sizes
+# differ from the recipe.
 Walker2d-v5:
   <<: *mujoco-v5
-  target_kl: 0.06          # d = 6
-  cg_damping: 0.6
+  n_steps: 512             # trial 15: 2 × 512 steps per iteration
+  target_kl: 0.007143532768031333  # trial 15 (δ on the KL summed over the d = 6 action dimensions)
+  vf_target_kl: 0.0830415300737243  # trial 15
+  cg_damping: 0.6          # d = 6 (every trial's)
 
 HalfCheetah-v5:
   <<: *mujoco-v5

@@ -81,6 +81,7 @@ GaeTARS-v0:
 # δ and the CG damping: sb3-contrib's TRPO bounds the KL averaged over the action dimensions, GAETRPO the summed
 # KL (the TRPO paper's). Each entry therefore sets δ = the zoo's δ × d and damping = 0.1 × d, for its d action
 # dimensions; GAETRPO's policy step is then TRPO's to float rounding (tests/test_ablation_grid.py).
+# Hopper-v5 and Walker2d-v5 are tuned on top of the recipe (their comments below).
 InvertedPendulum-v5: &mujoco-v5
   <<: *gae-defaults
   normalize: true

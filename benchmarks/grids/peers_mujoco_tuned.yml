@@ -15,9 +15,9 @@ n_timesteps: 1000000
 seeds: [3, 4, 5, 6, 7]
 eval: {freq: 25000, episodes: 5}
 summary_metric: eval_return_mean
-# PPO first: its runs are the longest (about 2400 s on Hopper-v5 and 3100 s on Walker2d-v5 against 500-800 s
-# for the others), so two workers end the sweep on short runs. A cell's id does not depend on this order; the
-# first 10 runs (seeds 3 and 4) ran with PPO listed last.
+# PPO first: its runs are the longest (about 2000-2400 s on Hopper-v5 and 3100-3600 s on Walker2d-v5 against
+# 500-1300 s for the others), so two workers end the sweep on short runs. A cell's id does not depend on this
+# order. The workers of 2026-12-21 (seeds 3-5) had read the grid before it changed and ran PPO last.
 variants:
   - {label: "PPO (zoo)", algo: "zoo:ppo"}
   - {label: "GAETRPO (tuned zoo entry)", algo: "zoo:gae_trpo"}

@@ -52,3 +52,7 @@ bench-report:
 	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/critic_ablation.yml --out benchmarks/results/critic_ablation --metrics return_mean explained_variance --x timesteps
 	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/peers_mujoco --metrics eval_return_mean --x timesteps
 	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/peers_mujoco --metrics eval_return_mean --x wall_s --suffix _wall
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --metrics eval_return_mean --x timesteps
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --metrics eval_return_mean --x wall_s --suffix _wall
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --metrics eval_return_mean --x timesteps
+	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --metrics eval_return_mean --x wall_s --suffix _wall

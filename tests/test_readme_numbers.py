@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import sweep_report  # noqa: E402  (benchmarks/ is not a package)
 
 SWEEPS = ["fig3_cartpole", "fig45_robots", "fig4_humanoid_1m", "fig5_tars_1m", "critic_ablation", "robots_learnable"]
-SWEEPS += ["peers_mujoco", "fig5_tars_gait", "fig4_humanoid_gait"]
+SWEEPS += ["peers_mujoco", "fig5_tars_gait", "fig4_humanoid_gait", "peers_mujoco_tuned"]
 
 
 def section(heading: str) -> str:
@@ -210,6 +210,59 @@ def test_peers():
     assert final[("Hopper-v5", "GAETRPO (zoo)")] > final[("Hopper-v5", "PPO (zoo)")]  # "above the zoo's PPO on Hopper"
     gae, ppo = rows[("Walker2d-v5", "GAETRPO (zoo)")], rows[("Walker2d-v5", "PPO (zoo)")]  # "level with it on Walker2d"
     assert abs(gae["final_return_mean"] - ppo["final_return_mean"]) < gae["final_return_se"] + ppo["final_return_se"]
+
+
+GAE_TUNED, TRPO_ZOO, PPO_ZOO = "GAETRPO (tuned zoo entry)", "TRPO (zoo)", "PPO (zoo)"
+
+
+def test_peers_tuned():
+    """Issue 15 item 3: the tuned GAETRPO entries against rl-zoo3's TRPO and PPO on 5 fresh seeds (README table)."""
+    name = "peers_mujoco_tuned"
+    seeds = grid(name)["seeds"]
+    listed = [grid(other)["seeds"] for other in ("peers_mujoco", "mujoco_ablation")]
+    used = {s for seeds_of in listed for s in (range(seeds_of) if isinstance(seeds_of, int) else seeds_of)}
+    assert grid(name)["n_timesteps"] == 1_000_000 and len(seeds) == 5 and not used & set(seeds)
+    text = " ".join(section("### A drop-in for sb3-contrib's TRPO, and the paper's ablations").split())
+    rows = summary(name)
+    walls = per_run(name, "wall_s", np.max)
+    shown = {GAE_TUNED: "GAETRPO, tuned entry", TRPO_ZOO: "TRPO, zoo entry", PPO_ZOO: "PPO, zoo entry"}
+    assert {label for _, label in rows} == set(shown)
+    for (env, label), row in rows.items():
+        line = (
+            f"| {env} | {shown[label]} | {row['seeds']} | {row['final_return_mean']:.0f} ± {row['final_return_std']:.0f} "
+            f"| {row['final_return_se']:.0f} | {row['auc_mean']:.0f} ± {row['auc_se']:.0f} "
+            f"| {row['wall_s_mean']:.0f} ({min(walls[env, label]):.0f}–{max(walls[env, label]):.0f}) |"
+        )
+        assert line in text, line
+    ppo = [rows[env, PPO_ZOO]["seeds"] for env in ("Hopper-v5", "Walker2d-v5")]
+    if ppo != [5, 5]:
+        assert f"({ppo[0]} of 5 on Hopper-v5, {ppo[1]} of 5 on Walker2d-v5)" in text
+    # per seed: each run's final (sweep_report's definition) and best evaluation
+    final, best = {}, {}
+    for r in runs(name):
+        final[r["env"], r["label"], r["seed"]] = sweep_report.run_scores(r, key="eval_return_mean")[0]
+        best[r["env"], r["label"], r["seed"]] = max(row["eval_return_mean"] for row in r["curve"] if "eval_return_mean" in row)
+    claims = {"Hopper-v5": "ahead on 5 of 5 seeds, {} paired by seed", "Walker2d-v5": "{} paired, ahead on 3 of 5 seeds"}
+    for env, claim in claims.items():
+        gae, trpo = rows[env, GAE_TUNED], rows[env, TRPO_ZOO]
+        assert gae["seeds"] == trpo["seeds"] == 5
+        assert gae["final_return_mean"] >= trpo["final_return_mean"]  # the goal: "at or above TRPO's on both tasks"
+        diff = np.array([final[env, GAE_TUNED, s] - final[env, TRPO_ZOO, s] for s in seeds])
+        se = diff.std(ddof=1) / np.sqrt(len(diff))
+        assert claim.format(f"{diff.mean():+.0f} ± {se:.0f}") in text, env
+        assert int(claim.split(" of 5")[0].split()[-1]) == int((diff > 0).sum())
+        if env == "Walker2d-v5":  # "level ..., within the noise": within two standard errors of zero
+            assert abs(diff.mean()) < 2 * se
+    trpo_best = [best["Hopper-v5", TRPO_ZOO, s] for s in seeds]
+    assert f"same best evaluations ({min(trpo_best):.0f}–{max(trpo_best):.0f}) but falls back" in text
+    assert all(best["Hopper-v5", TRPO_ZOO, s] - final["Hopper-v5", TRPO_ZOO, s] > 100 for s in seeds)
+    text = bullet("Against the zoo's TRPO and PPO, with the tuned entries")
+    for env in ("Hopper-v5", "Walker2d-v5"):
+        gae, trpo = rows[env, GAE_TUNED], rows[env, TRPO_ZOO]
+        pair = f"{gae['final_return_mean']:.0f} ± {gae['final_return_se']:.0f} vs "
+        pair += f"{trpo['final_return_mean']:.0f} ± {trpo['final_return_se']:.0f} on {env}"
+        assert pair in text and f"{gae['wall_s_mean']:.0f} vs {trpo['wall_s_mean']:.0f} s" in text
+        assert 0.55 < gae["wall_s_mean"] / trpo["wall_s_mean"] < 0.65  # "in about 0.6× the wall time per run"
 
 
 def test_mujoco_ablation():

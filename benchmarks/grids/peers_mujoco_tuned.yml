@@ -18,6 +18,8 @@ summary_metric: eval_return_mean
 # PPO first: its runs are the longest (about 2000-2400 s on Hopper-v5 and 3100-3600 s on Walker2d-v5 against
 # 500-1300 s for the others), so two workers end the sweep on short runs. A cell's id does not depend on this
 # order. The workers of 2026-12-21 (seeds 3-5) had read the grid before it changed and ran PPO last.
+# The third session's GAETRPO and TRPO runs of seeds 6-7 ran before PPO's (its workers started on this file cut
+# to those two variants, then restored), so that the comparison with TRPO was complete first.
 variants:
   - {label: "PPO (zoo)", algo: "zoo:ppo"}
   - {label: "GAETRPO (tuned zoo entry)", algo: "zoo:gae_trpo"}

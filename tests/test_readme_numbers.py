@@ -27,6 +27,7 @@ README = (ROOT / "README.md").read_text(encoding="utf-8")
 RESULTS = ROOT / "benchmarks" / "results"
 GRIDS = ROOT / "benchmarks" / "grids"
 sys.path.insert(0, str(ROOT / "benchmarks"))
+import sweep_grid  # noqa: E402
 import sweep_report  # noqa: E402  (benchmarks/ is not a package)
 
 SWEEPS = ["fig3_cartpole", "fig45_robots", "fig4_humanoid_1m", "fig5_tars_1m", "critic_ablation", "robots_learnable"]
@@ -219,8 +220,7 @@ def test_peers_tuned():
     """Issue 15 item 3: the tuned GAETRPO entries against rl-zoo3's TRPO and PPO on 5 fresh seeds (README table)."""
     name = "peers_mujoco_tuned"
     seeds = grid(name)["seeds"]
-    listed = [grid(other)["seeds"] for other in ("peers_mujoco", "mujoco_ablation")]
-    used = {s for seeds_of in listed for s in (range(seeds_of) if isinstance(seeds_of, int) else seeds_of)}
+    used = {cell.seed for other in ("peers_mujoco", "mujoco_ablation") for cell in sweep_grid.cells(grid(other))}
     assert grid(name)["n_timesteps"] == 1_000_000 and len(seeds) == 5 and not used & set(seeds)
     text = " ".join(section("### A drop-in for sb3-contrib's TRPO, and the paper's ablations").split())
     rows = summary(name)
@@ -242,15 +242,18 @@ def test_peers_tuned():
     for r in runs(name):
         final[r["env"], r["label"], r["seed"]] = sweep_report.run_scores(r, key="eval_return_mean")[0]
         best[r["env"], r["label"], r["seed"]] = max(row["eval_return_mean"] for row in r["curve"] if "eval_return_mean" in row)
-    claims = {"Hopper-v5": "ahead on 5 of 5 seeds, {} paired by seed", "Walker2d-v5": "{} paired, ahead on 3 of 5 seeds"}
-    for env, claim in claims.items():
+    claims = {
+        "Hopper-v5": (5, "ahead on 5 of 5 seeds, {} paired by seed"),
+        "Walker2d-v5": (3, "{} paired, ahead on 3 of 5 seeds"),
+    }
+    for env, (ahead, claim) in claims.items():
         gae, trpo = rows[env, GAE_TUNED], rows[env, TRPO_ZOO]
         assert gae["seeds"] == trpo["seeds"] == 5
         assert gae["final_return_mean"] >= trpo["final_return_mean"]  # the goal: "at or above TRPO's on both tasks"
         diff = np.array([final[env, GAE_TUNED, s] - final[env, TRPO_ZOO, s] for s in seeds])
         se = diff.std(ddof=1) / np.sqrt(len(diff))
         assert claim.format(f"{diff.mean():+.0f} ± {se:.0f}") in text, env
-        assert int(claim.split(" of 5")[0].split()[-1]) == int((diff > 0).sum())
+        assert ahead == int((diff > 0).sum())
         if env == "Walker2d-v5":  # "level ..., within the noise": within two standard errors of zero
             assert abs(diff.mean()) < 2 * se
     trpo_best = [best["Hopper-v5", TRPO_ZOO, s] for s in seeds]

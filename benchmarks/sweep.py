@@ -155,7 +155,12 @@ def run_local(grid_path: str, grid: dict[str, Any], out: Path, args: argparse.Na
     lock.truncate()
     lock.write(str(os.getpid()))
     lock.flush()
-    storage = f"journal:{out / '.sweep.journal'}"
+    return run_workers(grid_path, grid, out, f"journal:{out / '.sweep.journal'}", args)
+
+
+def run_workers(grid_path: str, grid: dict[str, Any], out: Path, storage: str, args: argparse.Namespace) -> int:
+    """``--workers`` workers on ``storage``: this process itself for one, else as many child processes that die
+    with this one (a local sweep, or workers added to a shared sweep with ``--storage``)."""
     if args.workers <= 1:
         return work(grid, out, _store(storage, grid, args), args.retry_failed)
     command = [sys.executable, os.path.abspath(__file__), "run", grid_path, "--out", str(out), "--storage", storage]
@@ -202,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
     run_p = sub.add_parser("run", help="run the grid's unfinished cells")
     run_p.add_argument("grid")
     run_p.add_argument("--out", required=True)
-    run_p.add_argument("--workers", type=int, default=1, help="worker processes on this machine")
+    run_p.add_argument("--workers", type=int, default=1, help="worker processes on this machine (with --storage too)")
     run_p.add_argument("--storage", default=None, help="shared Optuna storage: journal:PATH or an RDB URL")
     run_p.add_argument("--study-name", default=None, help="name of the sweep in the storage (default sweep-<name>)")
     run_p.add_argument("--retry-failed", action="store_true", help="run the cells that failed before once more")
@@ -229,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _terminate)
     try:
         if args.storage:
-            code = work(grid, out, _store(args.storage, grid, args), args.retry_failed)
+            code = run_workers(args.grid, grid, out, args.storage, args)
         else:
             code = run_local(args.grid, grid, out, args)
         if _stopped_by is None:

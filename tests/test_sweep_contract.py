@@ -5,8 +5,10 @@ with SIGKILL, on a journal file and on a real PostgreSQL server (started here fr
 
 from __future__ import annotations
 
+import glob
 import json
 import time
+from pathlib import Path
 
 import optuna
 import pytest
@@ -127,6 +129,36 @@ def test_local_parent_killed_leaves_no_orphans(tmp_path):
     assert restarted.returncode == 0, restarted.stdout + restarted.stderr
     assert len(results(out)) == 2 and set(started(out).values()) == {2}
     assert_whole_curves(out, 64, 6144)
+
+
+def test_workers_added_to_a_running_sweep(tmp_path):
+    """``--storage journal:OUT/.sweep.journal --workers 2`` beside a local sweep: two more workers, not one; every
+    cell once."""
+    grid, out = write_grid(tmp_path / "grid.yml", steps=6144, seeds=1, lambdas=(0.0, 0.5, 1.0)), tmp_path / "out"
+    local = start(sweep_args(grid, out), tmp_path / "local.log")
+    wait_for(lambda: (out / ".sweep.journal").exists() and checkpoints(out), what="the local sweep training")
+    added = start(
+        sweep_args(grid, out, "--storage", f"journal:{out / '.sweep.journal'}", "--workers", "2"), tmp_path / "added.log"
+    )
+    wait_for(lambda: len(_sweep_children(added.pid)) == 2, what="two worker processes under the added one")
+    assert added.wait(timeout=300) == 0, (tmp_path / "added.log").read_text()
+    assert local.wait(timeout=300) == 0, (tmp_path / "local.log").read_text()
+    assert len(results(out)) == 3 and set(started(out).values()) == {1}
+    assert_whole_curves(out, 64, 6144)
+
+
+def _sweep_children(pid: int) -> list[int]:
+    """The direct children of ``pid`` that are sweep workers (not trainings)."""
+    found = []
+    for task in glob.glob(f"/proc/{pid}/task/*/children"):
+        for child in Path(task).read_text().split():
+            try:
+                cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
+            except OSError:
+                continue
+            if b"sweep.py" in cmdline:
+                found.append(int(child))
+    return found
 
 
 def test_two_local_sweeps_on_one_out(tmp_path):

@@ -256,6 +256,18 @@ def test_peers_tuned():
         assert ahead == int((diff > 0).sum())
         if env == "Walker2d-v5":  # "level ..., within the noise": within two standard errors of zero
             assert abs(diff.mean()) < 2 * se
+    # "rl-zoo3's PPO entries end last on both tasks (838 ± 82 on Hopper-v5, 3528 ± 403 on Walker2d-v5, ...)"
+    ppo_last = ", ".join(
+        f"{rows[env, PPO_ZOO]['final_return_mean']:.0f} ± {rows[env, PPO_ZOO]['final_return_se']:.0f} on {env}"
+        for env in ("Hopper-v5", "Walker2d-v5")
+    )
+    assert f"PPO entries end last on both tasks ({ppo_last}, mean ± s.e.)" in text
+    for env in ("Hopper-v5", "Walker2d-v5"):
+        assert rows[env, PPO_ZOO]["final_return_mean"] < min(
+            rows[env, GAE_TUNED]["final_return_mean"], rows[env, TRPO_ZOO]["final_return_mean"]
+        )
+        # "a third of PPO's or less"
+        assert rows[env, GAE_TUNED]["wall_s_mean"] <= rows[env, PPO_ZOO]["wall_s_mean"] / 3
     trpo_best = [best["Hopper-v5", TRPO_ZOO, s] for s in seeds]
     assert f"same best evaluations ({min(trpo_best):.0f}–{max(trpo_best):.0f}) but falls back" in text
     assert all(best["Hopper-v5", TRPO_ZOO, s] - final["Hopper-v5", TRPO_ZOO, s] > 100 for s in seeds)

@@ -122,3 +122,18 @@ def test_tuned_entry_builds_the_best_trial(env, tmp_path):
         assert th.all(model.policy.log_std == policy["log_std_init"])
     finally:
         model.env.close()
+
+
+def test_walker_recipe_grid_runs_the_recipe():
+    """``walker_recipe_seeds37.yml`` (the untuned recipe on the tuned entry's seeds): each cell's entry is the recipe,
+    key for key, on peers_mujoco_tuned's seeds, budget and evaluation."""
+    grid = load_grid(str(ROOT / "benchmarks" / "grids" / "walker_recipe_seeds37.yml"))
+    peers = load_grid(str(ROOT / "benchmarks" / "grids" / "peers_mujoco_tuned.yml"))
+    assert grid["seeds"] == peers["seeds"] and grid["eval"] == peers["eval"] and grid["n_timesteps"] == peers["n_timesteps"]
+    expected = recipe("Walker2d-v5")
+    for cell in cells(grid):
+        conf = zoo_entry(cell)
+        assert cell.env == "Walker2d-v5" and cell.algo == "zoo:gae_trpo"
+        for key, value in expected.items():
+            assert conf[key] == pytest.approx(value), key
+        assert set(conf) - set(expected) <= {"policy", "callback"}, set(conf) - set(expected)

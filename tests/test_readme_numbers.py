@@ -31,7 +31,7 @@ import sweep_grid  # noqa: E402
 import sweep_report  # noqa: E402  (benchmarks/ is not a package)
 
 SWEEPS = ["fig3_cartpole", "fig45_robots", "fig4_humanoid_1m", "fig5_tars_1m", "critic_ablation", "robots_learnable"]
-SWEEPS += ["peers_mujoco", "fig5_tars_gait", "fig4_humanoid_gait", "peers_mujoco_tuned"]
+SWEEPS += ["peers_mujoco", "fig5_tars_gait", "fig4_humanoid_gait", "peers_mujoco_tuned", "walker_recipe_seeds37"]
 
 
 def section(heading: str) -> str:
@@ -278,6 +278,49 @@ def test_peers_tuned():
         pair += f"{trpo['final_return_mean']:.0f} ± {trpo['final_return_se']:.0f} on {env}"
         assert pair in text and f"{gae['wall_s_mean']:.0f} vs {trpo['wall_s_mean']:.0f} s" in text
         assert 0.55 < gae["wall_s_mean"] / trpo["wall_s_mean"] < 0.65  # "in about 0.6× the wall time per run"
+
+
+def test_walker_recipe_against_the_tuned_entry():
+    """benchmarks/README.md's bullet on the tuned Walker2d-v5 entry against the untuned recipe, both on seeds 3–7."""
+    text = " ".join((ROOT / "benchmarks" / "README.md").read_text(encoding="utf-8").split())
+    start = text.index("**The tuned Walker2d-v5 entry against the untuned recipe, on the same seeds**")
+    text = text[start : text.index(" - **", start)]
+    env, tuned_label = "Walker2d-v5", GAE_TUNED
+    (recipe,) = summary("walker_recipe_seeds37").values()
+    tuned = summary("peers_mujoco_tuned")[env, tuned_label]
+    assert recipe["seeds"] == tuned["seeds"] == 5
+    final = {}
+    for name in ("walker_recipe_seeds37", "peers_mujoco_tuned"):
+        for r in runs(name):
+            if r["env"] == env and r["label"] in (recipe["label"], tuned_label):
+                final[r["label"], r["seed"]] = sweep_report.run_scores(r, key="eval_return_mean")[0]
+    seeds = grid("walker_recipe_seeds37")["seeds"]
+    diff = np.array([final[tuned_label, s] - final[recipe["label"], s] for s in seeds])
+    se = diff.std(ddof=1) / np.sqrt(len(diff))
+    assert f"the recipe ends at {recipe['final_return_mean']:.0f} ± {recipe['final_return_se']:.0f}" in text
+    assert f"the tuned entry's {tuned['final_return_mean']:.0f} ± {tuned['final_return_se']:.0f}" in text
+    assert (
+        f"tuned − recipe {diff.mean():+.0f} ± {se:.0f} paired by seed, the tuned entry ahead on {int((diff > 0).sum())} of 5"
+        in text
+    )
+    assert abs(diff.mean()) < 2 * se  # "the finals are level within the noise"
+    # "the recipe learns faster": area under the curve, lower for the tuned entry on every seed
+    auc = {}
+    for name in ("walker_recipe_seeds37", "peers_mujoco_tuned"):
+        for r in runs(name):
+            if r["env"] == env and r["label"] in (recipe["label"], tuned_label):
+                auc[r["label"], r["seed"]] = np.mean(
+                    [row["eval_return_mean"] for row in r["curve"] if "eval_return_mean" in row]
+                )
+    gap = np.array([auc[tuned_label, s] - auc[recipe["label"], s] for s in seeds])
+    assert (
+        f"its area under the curve is {recipe['auc_mean']:.0f} ± {recipe['auc_se']:.0f} against {tuned['auc_mean']:.0f} ± {tuned['auc_se']:.0f}"
+        in text
+    )
+    assert (
+        f"{gap.mean():+.0f} ± {gap.std(ddof=1) / np.sqrt(len(gap)):.0f} paired, lower on {int((gap < 0).sum())} of 5 seeds"
+        in text
+    )
 
 
 def test_mujoco_ablation():

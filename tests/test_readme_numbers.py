@@ -314,7 +314,8 @@ def test_walker_recipe_against_the_tuned_entry():
                 )
     gap = np.array([auc[tuned_label, s] - auc[recipe["label"], s] for s in seeds])
     assert (
-        f"its area under the curve is {recipe['auc_mean']:.0f} ± {recipe['auc_se']:.0f} against {tuned['auc_mean']:.0f} ± {tuned['auc_se']:.0f}"
+    areas = f"{recipe['auc_mean']:.0f} ± {recipe['auc_se']:.0f} against {tuned['auc_mean']:.0f} ± {tuned['auc_se']:.0f}"
+    assert f"its area under the curve is {areas}" in text
         in text
     )
     assert (

@@ -313,11 +313,8 @@ def test_walker_recipe_against_the_tuned_entry():
                     [row["eval_return_mean"] for row in r["curve"] if "eval_return_mean" in row]
                 )
     gap = np.array([auc[tuned_label, s] - auc[recipe["label"], s] for s in seeds])
-    assert (
     areas = f"{recipe['auc_mean']:.0f} ± {recipe['auc_se']:.0f} against {tuned['auc_mean']:.0f} ± {tuned['auc_se']:.0f}"
     assert f"its area under the curve is {areas}" in text
-        in text
-    )
     assert (
         f"{gap.mean():+.0f} ± {gap.std(ddof=1) / np.sqrt(len(gap)):.0f} paired, lower on {int((gap < 0).sum())} of 5 seeds"
         in text

@@ -69,18 +69,24 @@ def checkpoints(out: Path) -> list[str]:
     return glob.glob(str(out / "cells" / "*" / "*" / "*" / "rl_model_*_steps.json"))
 
 
+def children(pid: int) -> set[int]:
+    """The living direct children of a process (Linux /proc)."""
+    found: set[int] = set()
+    for task in glob.glob(f"/proc/{pid}/task/*/children"):
+        try:
+            found |= {int(c) for c in Path(task).read_text().split()}
+        except OSError:
+            continue
+    return found
+
+
 def descendants(pid: int) -> set[int]:
     """All living descendants of a process (Linux /proc)."""
     found, frontier = set(), [pid]
     while frontier:
-        parent = frontier.pop()
-        for task in glob.glob(f"/proc/{parent}/task/*/children"):
-            try:
-                children = {int(c) for c in Path(task).read_text().split()}
-            except OSError:
-                continue
-            frontier += list(children - found)
-            found |= children
+        below = children(frontier.pop())
+        frontier += list(below - found)
+        found |= below
     return found
 
 

@@ -289,11 +289,11 @@ def test_walker_recipe_against_the_tuned_entry():
     (recipe,) = summary("walker_recipe_seeds37").values()
     tuned = summary("peers_mujoco_tuned")[env, tuned_label]
     assert recipe["seeds"] == tuned["seeds"] == 5
-    final = {}
+    final, auc = {}, {}  # each run's final and area under the curve (sweep_report's definitions)
     for name in ("walker_recipe_seeds37", "peers_mujoco_tuned"):
         for r in runs(name):
             if r["env"] == env and r["label"] in (recipe["label"], tuned_label):
-                final[r["label"], r["seed"]] = sweep_report.run_scores(r, key="eval_return_mean")[0]
+                final[r["label"], r["seed"]], auc[r["label"], r["seed"]] = sweep_report.run_scores(r, key="eval_return_mean")
     seeds = grid("walker_recipe_seeds37")["seeds"]
     diff = np.array([final[tuned_label, s] - final[recipe["label"], s] for s in seeds])
     se = diff.std(ddof=1) / np.sqrt(len(diff))
@@ -305,13 +305,6 @@ def test_walker_recipe_against_the_tuned_entry():
     )
     assert abs(diff.mean()) < 2 * se  # "the finals are level within the noise"
     # "the recipe learns faster": area under the curve, lower for the tuned entry on every seed
-    auc = {}
-    for name in ("walker_recipe_seeds37", "peers_mujoco_tuned"):
-        for r in runs(name):
-            if r["env"] == env and r["label"] in (recipe["label"], tuned_label):
-                auc[r["label"], r["seed"]] = np.mean(
-                    [row["eval_return_mean"] for row in r["curve"] if "eval_return_mean" in row]
-                )
     gap = np.array([auc[tuned_label, s] - auc[recipe["label"], s] for s in seeds])
     areas = f"{recipe['auc_mean']:.0f} ± {recipe['auc_se']:.0f} against {tuned['auc_mean']:.0f} ± {tuned['auc_se']:.0f}"
     assert f"its area under the curve is {areas}" in text

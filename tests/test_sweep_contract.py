@@ -5,7 +5,6 @@ with SIGKILL, on a journal file and on a real PostgreSQL server (started here fr
 
 from __future__ import annotations
 
-import glob
 import json
 import time
 from pathlib import Path
@@ -16,6 +15,7 @@ from sweep_helpers import (
     alive,
     assert_whole_curves,
     checkpoints,
+    children,
     descendants,
     kill,
     postgres_server,
@@ -150,14 +150,12 @@ def test_workers_added_to_a_running_sweep(tmp_path):
 def _sweep_children(pid: int) -> list[int]:
     """The direct children of ``pid`` that are sweep workers (not trainings)."""
     found = []
-    for task in glob.glob(f"/proc/{pid}/task/*/children"):
-        for child in Path(task).read_text().split():
-            try:
-                cmdline = Path(f"/proc/{child}/cmdline").read_bytes()
-            except OSError:
-                continue
-            if b"sweep.py" in cmdline:
-                found.append(int(child))
+    for child in children(pid):
+        try:
+            if b"sweep.py" in Path(f"/proc/{child}/cmdline").read_bytes():
+                found.append(child)
+        except OSError:
+            continue
     return found
 
 

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from . import MAX_EPISODE_STEPS
 from .base import GaeLocomotionEnv
+from .helper import PhysicsHelper
 from .humanoid import GaeHumanoidEnv
 from .tars import GaeTARSEnv
 from .terms import StepTerms, _world_terms
@@ -163,10 +164,16 @@ class GaeVectorEnv(VectorEnv):
 
     :param num_envs: number of worlds ``N`` (>= 1)
     :param nthread: threads of MuJoCo's pool stepping the worlds (>= 1; default: the cores this process may
-        use, :func:`available_cores`); 1 steps every world on the calling thread
+        use, :func:`available_cores`, or 1 with ``helper_process``); 1 steps every world on the calling thread
     :param max_episode_steps: episode length cap (truncation), counted per world; None: no cap
     :param autoreset_mode: ``AutoresetMode`` (or its value string)
     :param render_mode: ``"rgb_array"`` or ``"depth_array"`` (:meth:`render` returns one frame per world) or None
+    :param helper_process: step the last ``num_envs // 2`` worlds' physics in a second Python process
+        (:class:`gae_envs.helper.PhysicsHelper`, shared memory) while this one steps the first half: the same
+        numbers, about 1.5x the step rate of 32 humanoid worlds on 2 cores. The helper spins on a core while steps
+        keep coming, so use it only where nothing else (torch's OpenMP threads) wants that core between steps;
+        GAETRPO's collector runs torch on one thread while it steps such a batch (docs/vector_envs.md, "Speed").
+        Needs ``num_envs >= 2``.
     :param env_kwargs: the single environment's keyword arguments (reward coefficients, ``frame_skip``, ...),
         validated by the single environment itself
     """
@@ -185,12 +192,13 @@ class GaeVectorEnv(VectorEnv):
         max_episode_steps: int | None = MAX_EPISODE_STEPS,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        helper_process: bool = False,
         **env_kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if nthread is None:
-            nthread = available_cores()
+            nthread = 1 if helper_process is True else available_cores()
         if isinstance(nthread, bool) or not isinstance(nthread, int | np.integer) or nthread < 1:
             raise ValueError(f"nthread must be an integer >= 1 (or None: the available cores), got {nthread!r}")
         if max_episode_steps is not None and (
@@ -202,6 +210,10 @@ class GaeVectorEnv(VectorEnv):
         except ValueError:
             allowed = [mode.value for mode in AutoresetMode]
             raise ValueError(f"autoreset_mode must be one of {allowed}, got {autoreset_mode!r}") from None
+        if not isinstance(helper_process, bool | np.bool_):
+            raise ValueError(f"helper_process must be True or False, got {helper_process!r}")
+        if helper_process and num_envs < 2:
+            raise ValueError(f"helper_process needs num_envs >= 2 (the helper steps half of the worlds), got {num_envs}")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
 
@@ -227,9 +239,16 @@ class GaeVectorEnv(VectorEnv):
         # the pool: nthread MjData (one per thread); nthread 1 runs on the calling thread (no pool)
         self._rollout = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
         self._data = [mujoco.MjData(model) for _ in range(self.nthread)]
-        self._models = [model] * self.num_envs
         # chunk_size: MuJoCo's default, max(1, N / (10 nthread))
         self._chunk_size = max(1, self.num_envs // (10 * self.nthread))
+        #: the helper process stepping worlds ``[split, N)`` (None: every world is stepped here)
+        self.helper: PhysicsHelper | None = None
+        self._split = self.num_envs
+        if helper_process:
+            self._split = self.num_envs - self.num_envs // 2
+            self.helper = PhysicsHelper(model, self.num_envs, self._split, self.frame_skip)
+            self._chunk_size = max(1, self._split // (10 * self.nthread))
+        self._models = [model] * self._split  # the worlds this process steps
         self._allocate()
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         #: the keys of a step's info (the single environment's)
@@ -239,10 +258,15 @@ class GaeVectorEnv(VectorEnv):
         """The preallocated state, control and output arrays (no allocation per step for the physics)."""
         n, k, model = self.num_envs, self.frame_skip, self.model
         nstate = mujoco.mj_stateSize(model, _FULLPHYSICS)
-        self._state = np.zeros((n, nstate))  # FULLPHYSICS: time, qpos, qvel, (act, ...)
-        self._control = np.zeros((n, k, self._nu))
-        self._state_out = np.zeros((n, k, nstate))
-        self._sensordata = np.zeros((n, k, model.nsensordata))
+        if self.helper is not None:  # in the block shared with the helper process
+            shared = self.helper.arrays
+            self._state, self._control = shared["state"], shared["control"]
+            self._state_out, self._sensordata = shared["state_out"], shared["sensordata"]
+        else:
+            self._state = np.zeros((n, nstate))  # FULLPHYSICS: time, qpos, qvel, (act, ...)
+            self._control = np.zeros((n, k, self._nu))
+            self._state_out = np.zeros((n, k, nstate))
+            self._sensordata = np.zeros((n, k, model.nsensordata))
         self._finite_state = np.zeros((n, self._nq + self._nv))  # the last finite [qpos, qvel] of each world
         self._obs = self._finite_state[:, self.template.observation_start :]  # the observations: a view of it
         self._terms = StepTerms(n, k, self.template.layout)  # the terms' inputs and outputs
@@ -320,20 +344,26 @@ class GaeVectorEnv(VectorEnv):
         return self._action
 
     def _physics(self, action: NDArray[np.float64]) -> None:
-        """Step every world ``frame_skip`` times with its action (``_controls``) on MuJoCo's pool."""
+        """Step every world ``frame_skip`` times with its action (``_controls``) on MuJoCo's pool (and the helper)."""
         _controls(action, self._control, mujoco.mjMAXVAL)
+        helper = self.helper
+        rows = slice(0, self._split)  # this process's worlds; the helper's are stepped meanwhile
+        if helper is not None:
+            helper.start()
         self._rollout.rollout(
             self._models,
             self._data,
-            self._state,
-            self._control,
+            self._state[rows],
+            self._control[rows],
             control_spec=_CTRL,
             skip_checks=True,
             nstep=self.frame_skip,
-            state=self._state_out,
-            sensordata=self._sensordata,
+            state=self._state_out[rows],
+            sensordata=self._sensordata[rows],
             chunk_size=self._chunk_size,
         )
+        if helper is not None:
+            helper.wait()
 
     def step(
         self, actions: Any
@@ -439,14 +469,18 @@ class GaeVectorEnv(VectorEnv):
         return tuple(frames)
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Stop MuJoCo's thread pool and close the single environment (its renderer)."""
+        """Stop MuJoCo's thread pool and the helper process, and close the single environment (its renderer)."""
         if self._rollout is not None:
             self._rollout.close()
             self._rollout = None  # type: ignore[assignment]
+        if self.helper is not None:
+            self.helper.close()
+            self.helper = None
         self.template.close()
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(num_envs={self.num_envs}, nthread={self.nthread})"
+        helper = ", helper_process=True" if self.helper is not None else ""
+        return f"{type(self).__name__}(num_envs={self.num_envs}, nthread={self.nthread}{helper})"
 
 
 def _drop_empty(infos: dict[str, Any]) -> None:

@@ -40,6 +40,7 @@ from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat, mak
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
+from sb3_gae.common.vec_env import zoo_env_role
 from sb3_gae.common.vec_normalize import compiled_vec_normalize
 
 CURVE_FILE = "curve.jsonl"
@@ -356,6 +357,11 @@ class ResumableExperimentManager(ExperimentManager):
         return processed
 
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        # the evaluation env is built without the physics helper (zoo_env_role)
+        with zoo_env_role(eval_env):
+            return self._create_envs(n_envs, eval_env, no_log)
+
+    def _create_envs(self, n_envs: int, eval_env: bool, no_log: bool) -> VecEnv:
         if self.resume_from is None or eval_env or no_log:
             return super().create_envs(n_envs, eval_env, no_log)
         t_start = _cut_monitors(Path(self.save_path), self.resume_from[1], self.resume_from[0])

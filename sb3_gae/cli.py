@@ -24,8 +24,10 @@ commands:
   quickstart     a short GAETRPO training run on the paper's cart-pole (the README's main job)
   train          rl-zoo3's train with gae_trpo registered (every zoo option: -n, -params, --vec-env,
                  --eval-freq, --save-freq, --seed, --tensorboard-log, --progress, -conf, -optimize with
-                 --storage ...), plus --n-envs N (= -params n_envs:N) and --resume (continue the
-                 latest run of -f from its last checkpoint); default --algo gae_trpo
+                 --storage ...), plus --n-envs N (= -params n_envs:N), --resume (continue the
+                 latest run of -f from its last checkpoint) and --physics-helper auto|on|off (the
+                 batched robots step half their worlds in a second process; auto: on for gae_trpo
+                 on 2+ cores); default --algo gae_trpo
   enjoy          run a trained agent and print its episode returns
   record-video   record a trained agent to MP4 (headless: MUJOCO_GL=egl)
   plot           learning curves of run folders to a PNG
@@ -87,6 +89,7 @@ def train(argv: Sequence[str]) -> int:
     argv = [token for token in argv if token != "--resume"]
     try:
         argv = _n_envs_to_params(argv)
+        helper, argv = _physics_helper_option(argv)
     except ValueError as e:
         print(f"sb3-gae train: {e}", file=sys.stderr)
         return 2
@@ -109,14 +112,44 @@ def train(argv: Sequence[str]) -> int:
         except ZooConfigError as e:
             print(f"sb3-gae train: {e}", file=sys.stderr)
             return 2
-    return _zoo_train(argv, resume, batched=known.vec_env == "dummy")
+    if helper == "auto":
+        from gae_envs.vector import available_cores
+
+        helper = "on" if known.algo == ALGO_NAME and available_cores() >= 2 else "off"
+    return _zoo_train(argv, resume, batched=known.vec_env == "dummy", helper_process=helper == "on")
 
 
-def _zoo_train(argv: list[str], resume: bool, batched: bool) -> int:
+def _physics_helper_option(argv: list[str]) -> tuple[str, list[str]]:
+    """
+    ``--physics-helper {auto,on,off}`` (sb3-gae's; taken out of the command line rl-zoo3 sees): whether the
+    batched robots' training env steps half of its worlds in a helper process
+    (:class:`sb3_gae.common.vec_env.GaeSB3VecEnv`'s ``helper_process``). ``auto`` (the default): on for
+    ``gae_trpo`` (whose collector runs torch on one thread meanwhile) on a machine with 2 or more cores.
+    """
+    value, rest, i = "auto", [], 0
+    while i < len(argv):
+        token = argv[i]
+        if token == "--physics-helper":
+            if i + 1 >= len(argv):
+                raise ValueError("--physics-helper needs a value: auto, on or off")
+            value, i = argv[i + 1], i + 2
+            continue
+        if token.startswith("--physics-helper="):
+            value = token.split("=", 1)[1]
+        else:
+            rest.append(token)
+        i += 1
+    if value not in ("auto", "on", "off"):
+        raise ValueError(f"--physics-helper must be auto, on or off, got {value!r}")
+    return value, rest
+
+
+def _zoo_train(argv: list[str], resume: bool, batched: bool, helper_process: bool = False) -> int:
     """
     rl-zoo3's train script with :class:`sb3_gae.checkpoints.ResumableExperimentManager` as its manager; with
     ``batched`` (``--vec-env dummy``, the default) the GAE robots with ``n_envs > 1`` run batched
-    (:func:`sb3_gae.common.vec_env.batched_zoo_envs`, mujoco.rollout), the rest on DummyVecEnv.
+    (:func:`sb3_gae.common.vec_env.batched_zoo_envs`, mujoco.rollout), the rest on DummyVecEnv; with
+    ``helper_process`` the batched training env steps half of its worlds in a helper process.
     """
     import functools
 
@@ -128,7 +161,7 @@ def _zoo_train(argv: list[str], resume: bool, batched: bool) -> int:
     saved = rl_zoo3.train.ExperimentManager
     rl_zoo3.train.ExperimentManager = functools.partial(ResumableExperimentManager, resume=resume)  # type: ignore[misc,assignment]
     try:
-        with batched_zoo_envs(enabled=batched):
+        with batched_zoo_envs(enabled=batched, helper_process=helper_process):
             _run_with_argv(rl_zoo3.train.train, "sb3-gae train", argv)
     except RunFinished as e:
         print(e)

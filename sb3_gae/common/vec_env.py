@@ -39,7 +39,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from gae_envs import ENV_IDS
 from gae_envs.vector import GaeVectorEnv
 
-__all__ = ["GaeSB3VecEnv", "batched_zoo_envs", "zoo_vec_env"]
+__all__ = ["GaeSB3VecEnv", "batched_zoo_envs", "zoo_env_role", "zoo_vec_env"]
 
 #: single-environment attributes that are per-world state, not shared configuration (get_attr refuses them)
 _PER_WORLD_ATTRIBUTES = ("data", "np_random", "np_random_seed", "state_vector", "root_height")
@@ -69,6 +69,11 @@ class GaeSB3VecEnv(VecEnv):
         ``benchmarks/throughput.py --nthread-ab``, docs/vector_envs.md, "Speed")
     :param max_episode_steps: time limit (None: the registered 1000 steps)
     :param env_kwargs: keyword arguments of the single environment (reward coefficients, ``render_mode``, ...)
+    :param helper_process: step half of the worlds' physics in a second process (``GaeVectorEnv``'s
+        ``helper_process``): about 1.2x GAETRPO's zoo recipe on 2 cores, whose collector runs torch on one thread
+        while it steps this env. Other algorithms should do the same (``torch.set_num_threads(1)`` while
+        collecting): torch's spinning OpenMP threads and the helper fight over the second core, and stepping is
+        then several times slower (a warning says so at the first step)
     """
 
     def __init__(
@@ -79,6 +84,7 @@ class GaeSB3VecEnv(VecEnv):
         nthread: int | None = 1,
         max_episode_steps: int | None = None,
         env_kwargs: dict[str, Any] | None = None,
+        helper_process: bool = False,
     ) -> None:
         env_id = env_id.split(":")[-1]  # "gae_envs:GaeHumanoid-v0" as in gym.make
         if env_id not in ENV_IDS:
@@ -92,6 +98,7 @@ class GaeSB3VecEnv(VecEnv):
             vectorization_mode="vector_entry_point",
             autoreset_mode=AutoresetMode.SAME_STEP,
             nthread=nthread,
+            helper_process=helper_process,
             **kwargs,
         )
         assert isinstance(venv, GaeVectorEnv)
@@ -101,6 +108,7 @@ class GaeSB3VecEnv(VecEnv):
         self.metadata = venv.template.metadata
         self.spec = venv.spec  # the env id for VecMonitor's file header
         self._actions: np.ndarray | None = None
+        self._threads_checked = False
         self._step_keys = venv.info_keys
         self._info_keys = (*venv.info_keys, "TimeLimit.truncated")  # the keys of SB3's per-env step info
         if seed is not None:
@@ -122,7 +130,16 @@ class GaeSB3VecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
+    @property
+    def uses_helper_process(self) -> bool:
+        """Whether a helper process steps half of the worlds (``helper_process=True``)."""
+        return self.vector_env.helper is not None
+
     def step_wait(self) -> VecEnvStepReturn:
+        if not self._threads_checked:
+            self._threads_checked = True
+            if self.uses_helper_process:
+                _warn_torch_threads()
         obs, rewards, terminated, truncated, infos = self.vector_env.step(self._actions)
         dones = terminated | truncated
         done_rows = np.flatnonzero(dones)
@@ -193,6 +210,20 @@ class GaeSB3VecEnv(VecEnv):
         return [False for _ in self._get_indices(indices)]
 
 
+def _warn_torch_threads() -> None:
+    """Warn when torch runs more than one thread beside the physics helper (see ``helper_process``)."""
+    import torch
+
+    if torch.get_num_threads() > 1:
+        warnings.warn(
+            f"GaeSB3VecEnv(helper_process=True) is stepped while torch uses {torch.get_num_threads()} threads: their "
+            "OpenMP threads spin on the core the helper process steps on, which can make stepping several times "
+            "slower; call torch.set_num_threads(1) while collecting (GAETRPO does) or use helper_process=False",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+
+
 def _info_list(infos: dict[str, Any], rows: Sequence[int]) -> dict[int, dict[str, Any]]:
     """The per-env dicts of ``rows`` from Gymnasium's batched infos (arrays and ``_key`` masks), as SB3 keeps them."""
     keys = [key for key in infos if not key.startswith("_") and not key.startswith("final_")]
@@ -241,12 +272,34 @@ def zoo_vec_env(env_fns: list[Callable[[], gym.Env]], **vec_env_kwargs: Any) -> 
     info_keywords = first.info_keywords
     first.close()
     env_kwargs = {k: v for k, v in spec.kwargs.items() if not (k == "render_mode" and v not in ("rgb_array", "depth_array"))}
-    venv = GaeSB3VecEnv(spec.id, n_envs=len(env_fns), max_episode_steps=spec.max_episode_steps, env_kwargs=env_kwargs)
+    helper = _zoo_state["helper_process"] and not _zoo_state["eval_env"]
+    venv = GaeSB3VecEnv(
+        spec.id, n_envs=len(env_fns), max_episode_steps=spec.max_episode_steps, env_kwargs=env_kwargs, helper_process=helper
+    )
     return VecMonitor(venv, filename=filename, info_keywords=info_keywords)
 
 
+#: what :func:`zoo_vec_env` builds: set by :func:`batched_zoo_envs` (helper_process) and :func:`zoo_env_role`
+_zoo_state = {"helper_process": False, "eval_env": False}
+
+
 @contextlib.contextmanager
-def batched_zoo_envs(enabled: bool = True) -> Iterator[None]:
+def zoo_env_role(eval_env: bool) -> Iterator[None]:
+    """
+    Within this block :func:`zoo_vec_env` builds rl-zoo3's evaluation env (``eval_env``), which never gets the
+    physics helper (its ``predict`` calls run torch on every thread); ``ResumableExperimentManager.create_envs``
+    wraps rl-zoo3's ``create_envs`` in it.
+    """
+    previous = _zoo_state["eval_env"]
+    _zoo_state["eval_env"] = eval_env
+    try:
+        yield
+    finally:
+        _zoo_state["eval_env"] = previous
+
+
+@contextlib.contextmanager
+def batched_zoo_envs(enabled: bool = True, helper_process: bool = False) -> Iterator[None]:
     """
     Within this block, rl-zoo3 builds its training and evaluation envs with :func:`zoo_vec_env` (its hook for
     special VecEnvs, ``ExperimentManager.default_vec_env_cls``, which it then uses instead of its ``--vec-env``
@@ -254,17 +307,22 @@ def batched_zoo_envs(enabled: bool = True) -> Iterator[None]:
     ``--vec-env subproc`` is given.
 
     :param enabled: False: leave rl-zoo3 alone (the block runs unchanged)
+    :param helper_process: the batched training env (not the evaluation env) steps half of its worlds in a
+        helper process (:class:`GaeSB3VecEnv`'s ``helper_process``)
     """
     from rl_zoo3.exp_manager import ExperimentManager
 
     missing = object()
     previous = ExperimentManager.__dict__.get("default_vec_env_cls", missing)  # raw (a staticmethod stays one)
+    previous_helper = _zoo_state["helper_process"]
+    _zoo_state["helper_process"] = helper_process
     if enabled:
         # a staticmethod: rl-zoo3 reads it through the instance (self.default_vec_env_cls)
         ExperimentManager.default_vec_env_cls = staticmethod(zoo_vec_env)  # type: ignore[assignment]
     try:
         yield
     finally:
+        _zoo_state["helper_process"] = previous_helper
         if enabled:
             if previous is missing:
                 del ExperimentManager.default_vec_env_cls

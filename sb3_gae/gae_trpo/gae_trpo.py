@@ -1,6 +1,8 @@
 from __future__ import annotations
 
+import contextlib
 import copy
+from collections.abc import Iterator
 from math import nan
 from typing import Any, ClassVar, TypeVar
 
@@ -56,6 +58,24 @@ def _sigma2(values_old: th.Tensor, targets: th.Tensor) -> float:
             "(rescale the rewards, e.g. with VecNormalize). Training stopped before the value step."
         )
     return sigma2
+
+
+@contextlib.contextmanager
+def _collection_threads(env: VecEnv) -> Iterator[None]:
+    """
+    One torch thread while a batch whose physics helper process shares the cores is stepped
+    (``GaeSB3VecEnv(helper_process=True)``): torch's idle OpenMP threads would spin on the helper's core between
+    steps. The previous count is restored for ``train()``.
+    """
+    threads = th.get_num_threads()
+    if threads == 1 or not getattr(env.unwrapped, "uses_helper_process", False):
+        yield
+        return
+    th.set_num_threads(1)
+    try:
+        yield
+    finally:
+        th.set_num_threads(threads)
 
 
 class GAETRPO(OnPolicyAlgorithm):
@@ -264,9 +284,10 @@ class GAETRPO(OnPolicyAlgorithm):
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: RolloutBuffer, n_rollout_steps: int
     ) -> bool:
-        if self.fast_rollouts and fast_path_supported(self):
-            return collect_rollouts_fast(self, env, callback, rollout_buffer, n_rollout_steps)
-        return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
+        with _collection_threads(env):
+            if self.fast_rollouts and fast_path_supported(self):
+                return collect_rollouts_fast(self, env, callback, rollout_buffer, n_rollout_steps)
+            return super().collect_rollouts(env, callback, rollout_buffer, n_rollout_steps)
 
     def set_parameters(self, *args: Any, **kwargs: Any) -> None:
         super().set_parameters(*args, **kwargs)

@@ -4,7 +4,9 @@ The two modes of ``benchmarks/throughput.py`` that time GAETRPO's zoo recipe rep
 - ``--recipe-repeats R`` (:func:`recipe_repeats`): the documented command itself, ``sb3-gae train``, beside a
   one-core physics rate measured just before and just after it, ``R`` times;
 - ``--nthread-ab K`` (:func:`nthread_ab`): the zoo stack with the batched env's MuJoCo on the calling thread and
-  on a pool of every core, alternating iteration by iteration in one process, ``K`` pairs.
+  on a pool of every core, alternating iteration by iteration in one process, ``K`` pairs;
+- ``--helper-ab K`` (:func:`helper_ab`): the zoo stack with and without the physics helper process
+  (``GaeSB3VecEnv(helper_process=True)``), alternating iteration by iteration in one process, ``K`` pairs.
 
 They reuse ``throughput.py``'s helpers (the zoo recipe, its ``run`` and its physics rates).
 """
@@ -27,12 +29,12 @@ from sb3_gae.common.vec_env import GaeSB3VecEnv
 from sb3_gae.zoo import algo_class
 
 
-def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int) -> dict[str, Any]:
+def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int, options: tuple[str, ...] = ()) -> dict[str, Any]:
     """
     The rate of the documented command itself, ``sb3-gae train --algo gae_trpo --env <id>`` (the zoo entry, its
-    VecEnv stack and every callback it attaches), run in a subprocess for ``iterations + 1`` iterations: transitions
-    per second between the first and the last row of its ``curve.jsonl`` (whole iterations, collection and
-    ``train()``; the setup and the first collection are not counted).
+    VecEnv stack and every callback it attaches; ``options`` added), run in a subprocess for ``iterations + 1``
+    iterations: transitions per second between the first and the last row of its ``curve.jsonl`` (whole iterations,
+    collection and ``train()``; the setup and the first collection are not counted).
     """
     import subprocess
     import tempfile
@@ -42,7 +44,7 @@ def cli_train_rate(env_id: str, iterations: int, seed: int, threads: int) -> dic
     with tempfile.TemporaryDirectory() as folder:
         command = [sys.executable, "-m", "sb3_gae", "train", "--algo", "gae_trpo", "--env", env_id, "-f", folder]
         command += ["-n", str(batch * (iterations + 1)), "--seed", str(seed), "--num-threads", str(threads)]
-        command += ["--eval-freq", "-1"]
+        command += ["--eval-freq", "-1", *options]
         subprocess.run(command, check=True, capture_output=True)
         (curve,) = [os.path.join(root, "curve.jsonl") for root, _, files in os.walk(folder) if "curve.jsonl" in files]
         with open(curve) as handle:
@@ -61,9 +63,11 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
     """
     ``--recipe-repeats R``: issue 14's goal ratio at the documented default, ``R`` times, each training rate
     against the physics rate of its own minutes (this machine's speed drifts by up to 1.7x within minutes).
-    Per repeat: the one-core physics rate (``mj_step`` loop), ``sb3-gae train`` itself (:func:`cli_train_rate`),
-    the physics rate again, and the zoo stack in-process from the committed gait model ("zoo+gait",
-    :func:`run`) where there is one; the ratios are to the mean of the two physics rates around the training.
+    Per repeat: the one-core physics rate (``mj_step`` loop), ``sb3-gae train`` itself (:func:`cli_train_rate`)
+    and the same with ``--physics-helper off`` (the order alternating from repeat to repeat), the physics rate
+    again, and the zoo stack in-process from the committed gait model ("zoo+gait", :func:`run`, with the helper as
+    ``sb3-gae train`` has it) where there is one; the ratios are to the mean of the two physics rates around the
+    trainings.
     """
     report: dict[str, Any] = {}
     label = f" [{args.label}]" if args.label else ""
@@ -74,25 +78,44 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
         rows = []
         recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
         print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
-        print(f"  {'repeat':>6} {'physics before/after':>21} {'sb3-gae train':>14} {'ratio':>6} {'zoo+gait':>9} {'ratio':>6}")
+        print(
+            f"  {'repeat':>6} {'physics before/after':>21} {'sb3-gae train':>14} {'ratio':>6} {'helper off':>11} "
+            f"{'ratio':>6} {'zoo+gait':>9} {'ratio':>6}"
+        )
         for repeat in range(args.recipe_repeats):
             before = _one_core(env_id, n_envs, n_steps)
-            cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
+            off_options = ("--physics-helper", "off")
+            if repeat % 2:  # the order alternates: neither run always follows the physics measurement
+                off = cli_train_rate(env_id, args.iterations, args.seed, args.threads, off_options)
+                cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
+            else:
+                cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
+                off = cli_train_rate(env_id, args.iterations, args.seed, args.threads, off_options)
             after = _one_core(env_id, n_envs, n_steps)
-            physics = 0.5 * (before + after)  # the machine drifts: the physics of the training's own minute
+            physics = 0.5 * (before + after)  # the machine drifts: the physics of the trainings' own minutes
             row: dict[str, Any] = {"repeat": repeat, "physics_1core": physics, "sb3_gae_train": cli}
             row["physics_before_after"] = [before, after]
             row["ratio_train"] = cli["steps_per_s"] / physics
+            row["sb3_gae_train_helper_off"] = off
+            row["ratio_train_helper_off"] = off["steps_per_s"] / physics
             line = f"  {repeat:6d} {before:10.0f} {after:10.0f} {cli['steps_per_s']:14.0f} {row['ratio_train']:6.2f}"
+            line += f" {off['steps_per_s']:11.0f} {row['ratio_train_helper_off']:6.2f}"
             if has_gait:
                 batch = n_envs * n_steps
+                helper = args.physics_helper
+                args.physics_helper = "on"
                 zoo_gait = run("GAETRPO", env_id, n_envs, args, "batched", batch, k, zoo_stack=True, gait_model=gait)
+                args.physics_helper = helper
                 row["zoo_gait"] = zoo_gait
                 row["ratio_gait"] = zoo_gait["steps_per_s"] / physics
                 line += f" {zoo_gait['steps_per_s']:9.0f} {row['ratio_gait']:6.2f}"
             print(line)
             rows.append(row)
         summary = {"median_ratio_train": float(np.median([r["ratio_train"] for r in rows]))}
+        summary["median_ratio_train_helper_off"] = float(np.median([r["ratio_train_helper_off"] for r in rows]))
+        summary["median_speedup_helper"] = float(
+            np.median([r["sb3_gae_train"]["steps_per_s"] / r["sb3_gae_train_helper_off"]["steps_per_s"] for r in rows])
+        )
         if has_gait:
             summary["median_ratio_gait"] = float(np.median([r["ratio_gait"] for r in rows]))
         medians = ", ".join(f"{key[13:]} {value:.2f}" for key, value in summary.items())
@@ -165,6 +188,63 @@ def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
             print(
                 f"  time per iteration, nthread 1 / {cores}: median {row['median_time_ratio']:.3f}, "
                 f"{row['pairs_faster_with_1']} of {len(ratios)} pairs faster with 1"
+            )
+            report[f"{env_id}, {start}"] = row
+    return report
+
+
+def helper_ab(args: argparse.Namespace) -> dict[str, Any]:
+    """
+    ``--helper-ab K``: GAETRPO's zoo recipe inside the zoo stack (VecNormalize, ``DashboardCallback``), from scratch
+    and from the committed gait model, with and without the physics helper process: two models of the same seed
+    (the helper gives the same numbers, so the two train the same), alternating iteration by iteration in one
+    process, ``K`` pairs (this machine's speed drifts within minutes, so only pairs compare).
+    """
+    report: dict[str, Any] = {}
+    label = f" [{args.label}]" if args.label else ""
+    for env_id in args.envs:
+        n_envs, n_steps, k = zoo_recipe(env_id)
+        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
+        starts = ["scratch", *(["gait model"] if os.path.exists(os.path.join(gait, "model.zip")) else [])]
+        for start in starts:
+            models = {}
+            for helper in (False, True):
+                monitor = VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=args.seed, helper_process=helper))
+                if start == "scratch":
+                    env = zoo_normalize(VecNormalize(monitor, norm_obs=True, norm_reward=False))
+                else:
+                    env = zoo_normalize(VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor))
+                kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu"}
+                kwargs.update(policy_kwargs=dict(NETWORK), curvature_sub_sampling_factor=k)
+                model = algo_class("gae_trpo")("MlpPolicy", env, **kwargs)
+                if start != "scratch":
+                    model.set_parameters(os.path.join(gait, "model.zip"), exact_match=True)
+                model.learn(n_envs * n_steps, callback=DashboardCallback())  # warm-up iteration (not timed)
+                models[helper] = model
+            times: dict[bool, list[float]] = {False: [], True: []}
+            for iteration in range(2 * args.helper_ab):
+                helper = bool(iteration % 2)
+                start_time = time.perf_counter()
+                models[helper].learn(n_envs * n_steps, reset_num_timesteps=False, callback=DashboardCallback())
+                times[helper].append(time.perf_counter() - start_time)
+            for model in models.values():
+                assert model.env is not None
+                model.env.close()
+            ratios = [on / off for on, off in zip(times[True], times[False], strict=True)]
+            rates = {name: [n_envs * n_steps / t for t in times[h]] for name, h in (("off", False), ("on", True))}
+            row = {
+                "start": start,
+                "steps_per_s": rates,
+                "time_ratio_on_over_off": ratios,
+                "median_time_ratio": float(np.median(ratios)),
+                "pairs_faster_with_helper": int(sum(r < 1 for r in ratios)),
+            }
+            print(f"\n{env_id}, zoo recipe from {start}, physics helper on against off, {args.helper_ab} pairs{label}")
+            for name, r in rates.items():
+                print(f"  helper {name}: steps/s {[round(x) for x in r]} median {np.median(r):.0f}")
+            print(
+                f"  time per iteration, on / off: median {row['median_time_ratio']:.3f}, "
+                f"{row['pairs_faster_with_helper']} of {len(ratios)} pairs faster with the helper"
             )
             report[f"{env_id}, {start}"] = row
     return report

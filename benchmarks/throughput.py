@@ -104,16 +104,17 @@ def timed(model: Any) -> dict[str, float]:
     return totals
 
 
-def make_env(env_id: str, n_envs: int, seed: int, vec_env: str, nthread: int | None = None) -> Any:
+def make_env(env_id: str, n_envs: int, seed: int, vec_env: str, nthread: int | None = None, helper: bool = False) -> Any:
     if vec_env == "batched":
-        if nthread is None:  # the adapter's default
-            return VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=seed))
-        return VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=seed, nthread=nthread))
+        kwargs: dict[str, Any] = {"helper_process": True} if helper else {}  # (a --before-tree has no helper)
+        if nthread is not None:  # else the adapter's default
+            kwargs["nthread"] = nthread
+        return VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=seed, **kwargs))
     cls = SubprocVecEnv if vec_env == "subproc" else None
-    kwargs: dict[str, Any] = {"vec_env_cls": cls} if cls else {}
+    make_kwargs: dict[str, Any] = {"vec_env_cls": cls} if cls else {}
     if cls:
-        kwargs["vec_env_kwargs"] = {"start_method": "fork"}
-    return make_vec_env(env_id, n_envs=n_envs, seed=seed, **kwargs)
+        make_kwargs["vec_env_kwargs"] = {"start_method": "fork"}
+    return make_vec_env(env_id, n_envs=n_envs, seed=seed, **make_kwargs)
 
 
 def raw_env_rate(env_id: str, n_envs: int, seed: int, vec_env: str, steps: int, nthread: int | None = None) -> float:
@@ -160,7 +161,8 @@ def run(
     1000-step episodes, few resets, as in most of a gait run; reported as vec env ``zoo+gait``).
     """
     vec_env = vec_env or args.vec_env
-    env = make_env(env_id, n_envs, args.seed, vec_env, args.nthread)
+    helper = getattr(args, "physics_helper", "off") == "on" and algo.startswith("GAETRPO")
+    env = make_env(env_id, n_envs, args.seed, vec_env, args.nthread, helper)
     callback = None
     if zoo_stack:
         if gait_model is None:
@@ -427,6 +429,18 @@ def _parser() -> argparse.ArgumentParser:
         default=0,
         help="the zoo recipe with MuJoCo on 1 and on every core, alternating iteration by iteration, this many pairs",
     )
+    parser.add_argument(
+        "--helper-ab",
+        type=int,
+        default=0,
+        help="the zoo recipe with and without the physics helper process, alternating iteration by iteration, this many pairs",
+    )
+    parser.add_argument(
+        "--physics-helper",
+        choices=["off", "on"],
+        default="off",
+        help="GAETRPO on --vec-env batched with the physics helper process (GaeSB3VecEnv(helper_process=True))",
+    )
     parser.add_argument("--batched-report", action="store_true", help="issue 14's side-by-side table (see above)")
     parser.add_argument(
         "--before-tree",
@@ -458,14 +472,17 @@ def main(argv: list[str] | None = None) -> int:
     report: dict[str, Any] = {}
     if args.batched_report:
         report = batched_report(args)
-    if args.recipe_repeats or args.nthread_ab:
-        import recipe_rates  # beside this file: the two modes that time the zoo recipe repeatedly
+    repeated = args.recipe_repeats or args.nthread_ab or args.helper_ab
+    if repeated:
+        import recipe_rates  # beside this file: the modes that time the zoo recipe repeatedly
 
         if args.recipe_repeats:
             report = {**report, "recipe_repeats": recipe_rates.recipe_repeats(args)}
         if args.nthread_ab:
             report = {**report, "nthread_ab": recipe_rates.nthread_ab(args)}
-    for env_id in [] if args.batched_report or args.recipe_repeats or args.nthread_ab else args.envs:
+        if args.helper_ab:
+            report = {**report, "helper_ab": recipe_rates.helper_ab(args)}
+    for env_id in [] if args.batched_report or repeated else args.envs:
         for n_envs in args.n_envs:
             raw = raw_env_rate(env_id, n_envs, args.seed, args.vec_env, steps=args.n_steps * args.iterations)
             results = {algo: run(algo, env_id, n_envs, args) for algo in args.algos}

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-from throughput import NETWORK, physics_rates, run, zoo_normalize, zoo_recipe
+from throughput import NETWORK, before_tree_rate, physics_rates, run, zoo_normalize, zoo_recipe
 
 from sb3_gae.callbacks import DashboardCallback
 from sb3_gae.common.vec_env import GaeSB3VecEnv
@@ -67,7 +67,8 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
     and the same with ``--physics-helper off`` (the order alternating from repeat to repeat), the physics rate
     again, and the zoo stack in-process from the committed gait model ("zoo+gait", :func:`run`, with the helper as
     ``sb3-gae train`` has it) where there is one; the ratios are to the mean of the two physics rates around the
-    trainings.
+    trainings. With ``--before-tree``, also GAETRPO with the code of that folder (before issue 14: DummyVecEnv,
+    8 envs, batch ``--n-steps``) in each repeat, the reference of issue 14's "≥ 3×" goal.
     """
     report: dict[str, Any] = {}
     label = f" [{args.label}]" if args.label else ""
@@ -78,10 +79,12 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
         rows = []
         recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
         print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
-        print(
-            f"  {'repeat':>6} {'physics before/after':>21} {'sb3-gae train':>14} {'ratio':>6} {'helper off':>11} "
-            f"{'ratio':>6} {'zoo+gait':>9} {'ratio':>6}"
+        header = (
+            f"  {'repeat':>6} {'physics before/after':>21} {'sb3-gae train':>14} {'ratio':>6} {'helper off':>11} {'ratio':>6}"
         )
+        if args.before_tree:
+            header += f" {'before':>7} {'x':>6}"
+        print(f"{header} {'zoo+gait':>9} {'ratio':>6}")
         for repeat in range(args.recipe_repeats):
             before = _one_core(env_id, n_envs, n_steps)
             off_options = ("--physics-helper", "off")
@@ -92,6 +95,8 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
                 cli = cli_train_rate(env_id, args.iterations, args.seed, args.threads)
                 off = cli_train_rate(env_id, args.iterations, args.seed, args.threads, off_options)
             after = _one_core(env_id, n_envs, n_steps)
+            if args.before_tree:
+                reference = before_tree_rate(args.before_tree, env_id, 8, args)
             physics = 0.5 * (before + after)  # the machine drifts: the physics of the trainings' own minutes
             row: dict[str, Any] = {"repeat": repeat, "physics_1core": physics, "sb3_gae_train": cli}
             row["physics_before_after"] = [before, after]
@@ -100,6 +105,10 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
             row["ratio_train_helper_off"] = off["steps_per_s"] / physics
             line = f"  {repeat:6d} {before:10.0f} {after:10.0f} {cli['steps_per_s']:14.0f} {row['ratio_train']:6.2f}"
             line += f" {off['steps_per_s']:11.0f} {row['ratio_train_helper_off']:6.2f}"
+            if args.before_tree:
+                row["gaetrpo_before_steps_per_s"] = reference
+                row["times_before"] = cli["steps_per_s"] / reference
+                line += f" {reference:7.0f} {row['times_before']:5.1f}x"
             if has_gait:
                 batch = n_envs * n_steps
                 helper = args.physics_helper
@@ -118,8 +127,12 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
         )
         if has_gait:
             summary["median_ratio_gait"] = float(np.median([r["ratio_gait"] for r in rows]))
-        medians = ", ".join(f"{key[13:]} {value:.2f}" for key, value in summary.items())
+        if args.before_tree:
+            summary["median_times_before"] = float(np.median([r["times_before"] for r in rows]))
+        medians = ", ".join(f"{key[13:]} {value:.2f}" for key, value in summary.items() if key.startswith("median_ratio"))
         print(f"  median ratio to the one-core physics: {medians}")
+        speedup = summary["median_speedup_helper"]
+        print(f"  median speed-up of the helper, sb3-gae train against --physics-helper off: {speedup:.2f}x")
         report[env_id] = {"repeats": rows, **summary}
     return report
 

@@ -419,6 +419,37 @@ def test_recipe_repeats():
     assert f"(median {np.median(ratios):.2f}; from the gait model {gait_span};" in text
 
 
+def test_physics_helper_numbers():
+    """The README's rate of sb3-gae train with the physics helper, and the helper's A/B, from their result files."""
+    text = bullet("Throughput")
+    path = RESULTS / "issue14_helper" / "recipe_repeats.json"
+    assert "benchmarks/results/issue14_helper/" in text
+    report = json.loads(path.read_text(encoding="utf-8"))["batched_report"]["recipe_repeats"]["GaeHumanoid-v0"]
+    repeats = report["repeats"]
+    rates = [r["sb3_gae_train"]["steps_per_s"] for r in repeats]
+    ratios = [rate / np.mean(r["physics_before_after"]) for rate, r in zip(rates, repeats, strict=True)]
+    speedups = [rate / r["sb3_gae_train_helper_off"]["steps_per_s"] for rate, r in zip(rates, repeats, strict=True)]
+    assert np.allclose(ratios, [r["ratio_train"] for r in repeats])
+
+    def spaced(rate: float) -> str:
+        return f"{rate:,.0f}".replace(",", " ")
+
+    assert f"made {spaced(min(rates))}–{spaced(max(rates))} steps/s over {len(repeats)} repeats" in text
+    assert f"**{min(ratios):.2f}–{max(ratios):.2f} of the physics rate (median {np.median(ratios):.2f})**" in text
+    assert f"{min(speedups):.2f}–{max(speedups):.2f}× its rate with `--physics-helper off`" in text
+    assert f"(median {np.median(speedups):.2f})" in text
+    assert min(ratios) >= 0.5  # "issue 14's goal on every repeat" (docs/vector_envs.md, the changelog)
+    before = 4275  # GAETRPO before issue 14, steps/s (recipe_repeats_nthread1.json's reference)
+    assert f"{min(rates) / before:.1f}–{max(rates) / before:.1f}× GAETRPO before issue 14" in text
+    docs = " ".join((ROOT / "docs" / "vector_envs.md").read_text(encoding="utf-8").split())
+    ab = json.loads((RESULTS / "issue14_helper" / "helper_ab.json").read_text(encoding="utf-8"))["batched_report"]
+    for start, label in (("scratch", "from scratch"), ("gait model", "from the gait model")):
+        row = ab["helper_ab"][f"GaeHumanoid-v0, {start}"]
+        off, on = (spaced(float(np.median(row["steps_per_s"][k]))) for k in ("off", "on"))
+        pairs = f"{row['pairs_faster_with_helper']} of {len(row['time_ratio_on_over_off'])}"
+        assert f"| {label} | {off} | {on} | {row['median_time_ratio']:.3f} | {pairs} |" in docs
+
+
 def test_evaluation_cost():
     """The README's cost of rl-zoo3's default evaluation in a gait run is eval_cost.py's committed result."""
     text = " ".join(section("## rl-zoo runs, the command line and TensorBoard").split())

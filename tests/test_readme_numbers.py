@@ -439,8 +439,14 @@ def test_physics_helper_numbers():
     assert f"{min(speedups):.2f}–{max(speedups):.2f}× its rate with `--physics-helper off`" in text
     assert f"(median {np.median(speedups):.2f})" in text
     assert min(ratios) >= 0.5  # "issue 14's goal on every repeat" (docs/vector_envs.md, the changelog)
-    before = 4275  # GAETRPO before issue 14, steps/s (recipe_repeats_nthread1.json's reference)
-    assert f"{min(rates) / before:.1f}–{max(rates) / before:.1f}× GAETRPO before issue 14" in text
+    second = json.loads((RESULTS / "issue14_helper" / "recipe_repeats_before.json").read_text(encoding="utf-8"))
+    rows = second["batched_report"]["recipe_repeats"]["GaeHumanoid-v0"]["repeats"]
+    ratios = [r["sb3_gae_train"]["steps_per_s"] / np.mean(r["physics_before_after"]) for r in rows]
+    times = [r["sb3_gae_train"]["steps_per_s"] / r["gaetrpo_before_steps_per_s"] for r in rows]
+    assert min(ratios) >= 0.5 and min(times) >= 3  # issue 14's two goals, every repeat
+    assert "0.54–0.74 of the physics rate (median 0.58)**" in text  # (the first run, above)
+    assert f"{min(ratios):.2f}–{max(ratios):.2f} (median {np.median(ratios):.2f})" in text
+    assert f"{min(times):.1f}–{max(times):.1f}× GAETRPO before issue 14 timed in the same repeats" in text
     docs = " ".join((ROOT / "docs" / "vector_envs.md").read_text(encoding="utf-8").split())
     ab = json.loads((RESULTS / "issue14_helper" / "helper_ab.json").read_text(encoding="utf-8"))["batched_report"]
     for start, label in (("scratch", "from scratch"), ("gait model", "from the gait model")):

@@ -20,6 +20,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pickle
+import platform
 import subprocess
 import sys
 import time
@@ -31,12 +32,21 @@ import mujoco.rollout
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["PhysicsHelper"]
+__all__ = ["PhysicsHelper", "supported"]
 
 _FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
 _CTRL = mujoco.mjtState.mjSTATE_CTRL.value
 #: the shared counters: [steps requested, steps done, stop]
 _REQUEST, _DONE, _STOP = 0, 1, 2
+
+
+def supported() -> bool:
+    """
+    Whether this machine can run the helper: an x86 processor. The hand-over is a counter written after the data
+    it announces and polled without a lock, which relies on x86's store order (stores are seen in program
+    order); ARM does not promise it.
+    """
+    return platform.machine().lower() in ("x86_64", "amd64", "i386", "i686", "x86")
 
 
 def _layout(n: int, nstate: int, frame_skip: int, nu: int, nsensordata: int) -> dict[str, tuple[int, ...]]:
@@ -76,6 +86,11 @@ class PhysicsHelper:
     """
 
     def __init__(self, model: mujoco.MjModel, num_envs: int, split: int, frame_skip: int, spin_s: float = 0.005) -> None:
+        if not supported():
+            raise ValueError(
+                "the physics helper needs an x86 processor (its hand-over relies on x86's store order), "
+                f"got {platform.machine()!r}"
+            )
         if not 0 < split < num_envs:
             raise ValueError(f"split must be in [1, num_envs - 1] = [1, {num_envs - 1}], got {split}")
         nstate = mujoco.mj_stateSize(model, _FULLPHYSICS)

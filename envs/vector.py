@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 from . import MAX_EPISODE_STEPS
 from .base import GaeLocomotionEnv
 from .helper import PhysicsHelper
+from .helper import supported as helper_supported
 from .humanoid import GaeHumanoidEnv
 from .tars import GaeTARSEnv
 from .terms import StepTerms, _world_terms
@@ -173,7 +174,7 @@ class GaeVectorEnv(VectorEnv):
         numbers, about 1.5x the step rate of 32 humanoid worlds on 2 cores. The helper spins on a core while steps
         keep coming, so use it only where nothing else (torch's OpenMP threads) wants that core between steps;
         GAETRPO's collector runs torch on one thread while it steps such a batch (docs/vector_envs.md, "Speed").
-        Needs ``num_envs >= 2``.
+        Needs ``num_envs >= 2`` and an x86 processor (:func:`gae_envs.helper.supported`).
     :param env_kwargs: the single environment's keyword arguments (reward coefficients, ``frame_skip``, ...),
         validated by the single environment itself
     """
@@ -214,6 +215,8 @@ class GaeVectorEnv(VectorEnv):
             raise ValueError(f"helper_process must be True or False, got {helper_process!r}")
         if helper_process and num_envs < 2:
             raise ValueError(f"helper_process needs num_envs >= 2 (the helper steps half of the worlds), got {num_envs}")
+        if helper_process and not helper_supported():
+            raise ValueError("helper_process needs an x86 processor (the helper's hand-over relies on x86's store order)")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
 

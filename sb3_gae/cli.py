@@ -113,9 +113,10 @@ def train(argv: Sequence[str]) -> int:
             print(f"sb3-gae train: {e}", file=sys.stderr)
             return 2
     if helper == "auto":
+        from gae_envs.helper import supported
         from gae_envs.vector import available_cores
 
-        helper = "on" if known.algo == ALGO_NAME and available_cores() >= 2 else "off"
+        helper = "on" if known.algo == ALGO_NAME and available_cores() >= 2 and supported() else "off"
     return _zoo_train(argv, resume, batched=known.vec_env == "dummy", helper_process=helper == "on")
 
 
@@ -124,7 +125,7 @@ def _physics_helper_option(argv: list[str]) -> tuple[str, list[str]]:
     ``--physics-helper {auto,on,off}`` (sb3-gae's; taken out of the command line rl-zoo3 sees): whether the
     batched robots' training env steps half of its worlds in a helper process
     (:class:`sb3_gae.common.vec_env.GaeSB3VecEnv`'s ``helper_process``). ``auto`` (the default): on for
-    ``gae_trpo`` (whose collector runs torch on one thread meanwhile) on a machine with 2 or more cores.
+    ``gae_trpo`` (whose collector runs torch on one thread meanwhile) on an x86 machine with 2 or more cores.
     """
     value, rest, i = "auto", [], 0
     while i < len(argv):

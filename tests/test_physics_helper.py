@@ -138,6 +138,16 @@ def test_helper_parameter_is_checked() -> None:
         GaeHumanoidVectorEnv(num_envs=1, helper_process=True)
 
 
+def test_helper_refused_off_x86(monkeypatch: Any) -> None:
+    import gae_envs.helper
+
+    monkeypatch.setattr("platform.machine", lambda: "aarch64")
+    assert not gae_envs.helper.supported()
+    monkeypatch.setattr("gae_envs.vector.helper_supported", gae_envs.helper.supported)
+    with pytest.raises(ValueError, match="helper_process needs an x86 processor"):
+        GaeHumanoidVectorEnv(num_envs=2, helper_process=True)
+
+
 def test_sb3_adapter_with_the_helper_and_torch_threads() -> None:
     helped = GaeSB3VecEnv("GaeTARS-v0", n_envs=3, seed=2, max_episode_steps=LIMIT, helper_process=True)
     alone = GaeSB3VecEnv("GaeTARS-v0", n_envs=3, seed=2, max_episode_steps=LIMIT)
@@ -226,16 +236,19 @@ def test_zoo_hook_gives_the_helper_to_the_training_env_only() -> None:
 
 
 @pytest.mark.parametrize(
-    ("options", "algo", "cores", "expected"),
+    ("options", "algo", "cores", "x86", "expected"),
     [
-        ([], "gae_trpo", 2, True),
-        ([], "gae_trpo", 1, False),
-        ([], "trpo", 2, False),
-        (["--physics-helper", "off"], "gae_trpo", 2, False),
-        (["--physics-helper=on"], "ppo", 1, True),
+        ([], "gae_trpo", 2, True, True),
+        ([], "gae_trpo", 1, True, False),
+        ([], "gae_trpo", 2, False, False),
+        ([], "trpo", 2, True, False),
+        (["--physics-helper", "off"], "gae_trpo", 2, True, False),
+        (["--physics-helper=on"], "ppo", 1, True, True),
     ],
 )
-def test_train_switches_the_helper(monkeypatch: Any, options: list[str], algo: str, cores: int, expected: bool) -> None:
+def test_train_switches_the_helper(
+    monkeypatch: Any, options: list[str], algo: str, cores: int, x86: bool, expected: bool
+) -> None:
     from sb3_gae import cli
 
     seen: dict[str, Any] = {}
@@ -246,6 +259,7 @@ def test_train_switches_the_helper(monkeypatch: Any, options: list[str], algo: s
 
     monkeypatch.setattr(cli, "_zoo_train", fake_train)
     monkeypatch.setattr("gae_envs.vector.available_cores", lambda: cores)
+    monkeypatch.setattr("gae_envs.helper.supported", lambda: x86)
     assert cli.train(["--algo", algo, "--env", "GaeHumanoid-v0", *options]) == 0
     assert seen["helper_process"] is expected
     assert not any(token.startswith("--physics-helper") for token in seen["argv"])  # rl-zoo3 never sees it

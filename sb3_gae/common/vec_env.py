@@ -70,7 +70,7 @@ class GaeSB3VecEnv(VecEnv):
     :param max_episode_steps: time limit (None: the registered 1000 steps)
     :param env_kwargs: keyword arguments of the single environment (reward coefficients, ``render_mode``, ...)
     :param helper_process: step half of the worlds' physics in a second process (``GaeVectorEnv``'s
-        ``helper_process``): about 1.2x GAETRPO's zoo recipe on 2 cores, whose collector runs torch on one thread
+        ``helper_process``): 1.2-1.3x GAETRPO's zoo recipe on 2 cores, whose collector runs torch on one thread
         while it steps this env. Other algorithms should do the same (``torch.set_num_threads(1)`` while
         collecting): torch's spinning OpenMP threads and the helper fight over the second core, and stepping is
         then several times slower (a warning says so at the first step)

@@ -173,8 +173,8 @@ class GaeVectorEnv(VectorEnv):
         (:class:`gae_envs.helper.PhysicsHelper`, shared memory) while this one steps the first half: the same
         numbers, about 1.3x the step rate of 32 humanoid worlds on 2 cores (``benchmarks/second_core.py``). The
         helper spins on a core while steps keep coming, so use it only where nothing else (torch's OpenMP threads)
-        wants that core between steps; GAETRPO's collector runs torch on one thread while it steps such a batch (docs/vector_envs.md, "Speed").
-        Needs ``num_envs >= 2`` and an x86 processor (:func:`gae_envs.helper.supported`).
+        wants that core between steps; GAETRPO's collector runs torch on one thread while it steps such a batch
+        (docs/vector_envs.md, "Speed"). Needs ``num_envs >= 2`` and an x86 processor (:func:`gae_envs.helper.supported`).
     :param env_kwargs: the single environment's keyword arguments (reward coefficients, ``frame_skip``, ...),
         validated by the single environment itself
     """

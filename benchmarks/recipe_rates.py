@@ -74,8 +74,8 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
     label = f" [{args.label}]" if args.label else ""
     for env_id in args.envs:
         n_envs, n_steps, k = zoo_recipe(env_id)
-        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
-        has_gait = os.path.exists(os.path.join(gait, "model.zip"))
+        gait, starts = _starts(env_id)
+        has_gait = len(starts) > 1
         rows = []
         recipe = f"{n_envs} envs x {n_steps} steps, curvature factor {k}"
         print(f"\n{env_id}: the zoo recipe ({recipe}), {args.threads} torch thread(s){label}")
@@ -137,6 +137,28 @@ def recipe_repeats(args: argparse.Namespace) -> dict[str, Any]:
     return report
 
 
+def _starts(env_id: str) -> tuple[str, list[str]]:
+    """The committed gait model's folder for ``env_id`` and the starts to time: scratch, and the gait model if any."""
+    gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
+    return gait, ["scratch", *(["gait model"] if os.path.exists(os.path.join(gait, "model.zip")) else [])]
+
+
+def _zoo_model(adapter: GaeSB3VecEnv, env_id: str, start: str, gait: str, seed: int) -> Any:
+    """GAETRPO's zoo recipe on ``adapter`` inside the zoo stack (VecMonitor, VecNormalize), from ``start``."""
+    _, n_steps, k = zoo_recipe(env_id)
+    monitor = VecMonitor(adapter)
+    if start == "scratch":
+        env = zoo_normalize(VecNormalize(monitor, norm_obs=True, norm_reward=False))
+    else:
+        env = zoo_normalize(VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor))
+    kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
+    kwargs["curvature_sub_sampling_factor"] = k
+    model = algo_class("gae_trpo")("MlpPolicy", env, **kwargs)
+    if start != "scratch":
+        model.set_parameters(os.path.join(gait, "model.zip"), exact_match=True)
+    return model
+
+
 def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
     """
     ``--nthread-ab K``: GAETRPO's zoo recipe inside the zoo stack (VecNormalize, ``DashboardCallback``), from
@@ -150,22 +172,13 @@ def nthread_ab(args: argparse.Namespace) -> dict[str, Any]:
     report: dict[str, Any] = {}
     label = f" [{args.label}]" if args.label else ""
     for env_id in args.envs:
-        n_envs, n_steps, k = zoo_recipe(env_id)
-        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
-        starts = ["scratch", *(["gait model"] if os.path.exists(os.path.join(gait, "model.zip")) else [])]
+        n_envs, n_steps, _ = zoo_recipe(env_id)
+        gait, starts = _starts(env_id)
         cores = available_cores()
         for start in starts:
             adapter = GaeSB3VecEnv(env_id, n_envs=n_envs, seed=args.seed, nthread=1)
-            monitor = VecMonitor(adapter)
-            if start == "scratch":
-                env = zoo_normalize(VecNormalize(monitor, norm_obs=True, norm_reward=False))
-            else:
-                env = zoo_normalize(VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor))
-            kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
-            kwargs["curvature_sub_sampling_factor"] = k
-            model = algo_class("gae_trpo")("MlpPolicy", env, **kwargs)
-            if start != "scratch":
-                model.set_parameters(os.path.join(gait, "model.zip"), exact_match=True)
+            model = _zoo_model(adapter, env_id, start, gait, args.seed)
+            env = model.env
             batch, callback = adapter.vector_env, DashboardCallback()
             # the pool of a batch built with every core (its thread pool, per-thread MjData and chunk size)
             pooled = GaeSB3VecEnv(env_id, n_envs=n_envs, nthread=cores).vector_env
@@ -216,22 +229,13 @@ def helper_ab(args: argparse.Namespace) -> dict[str, Any]:
     report: dict[str, Any] = {}
     label = f" [{args.label}]" if args.label else ""
     for env_id in args.envs:
-        n_envs, n_steps, k = zoo_recipe(env_id)
-        gait = os.path.join(os.path.dirname(os.path.abspath(__file__)), "results", "gait", env_id)
-        starts = ["scratch", *(["gait model"] if os.path.exists(os.path.join(gait, "model.zip")) else [])]
+        n_envs, n_steps, _ = zoo_recipe(env_id)
+        gait, starts = _starts(env_id)
         for start in starts:
             models = {}
             for helper in (False, True):
-                monitor = VecMonitor(GaeSB3VecEnv(env_id, n_envs=n_envs, seed=args.seed, helper_process=helper))
-                if start == "scratch":
-                    env = zoo_normalize(VecNormalize(monitor, norm_obs=True, norm_reward=False))
-                else:
-                    env = zoo_normalize(VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor))
-                kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu"}
-                kwargs.update(policy_kwargs=dict(NETWORK), curvature_sub_sampling_factor=k)
-                model = algo_class("gae_trpo")("MlpPolicy", env, **kwargs)
-                if start != "scratch":
-                    model.set_parameters(os.path.join(gait, "model.zip"), exact_match=True)
+                adapter = GaeSB3VecEnv(env_id, n_envs=n_envs, seed=args.seed, helper_process=helper)
+                model = _zoo_model(adapter, env_id, start, gait, args.seed)
                 model.learn(n_envs * n_steps, callback=DashboardCallback())  # warm-up iteration (not timed)
                 models[helper] = model
             times: dict[bool, list[float]] = {False: [], True: []}

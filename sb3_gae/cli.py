@@ -127,19 +127,8 @@ def _physics_helper_option(argv: list[str]) -> tuple[str, list[str]]:
     (:class:`sb3_gae.common.vec_env.GaeSB3VecEnv`'s ``helper_process``). ``auto`` (the default): on for
     ``gae_trpo`` (whose collector runs torch on one thread meanwhile) on an x86 machine with 2 or more cores.
     """
-    value, rest, i = "auto", [], 0
-    while i < len(argv):
-        token = argv[i]
-        if token == "--physics-helper":
-            if i + 1 >= len(argv):
-                raise ValueError("--physics-helper needs a value: auto, on or off")
-            value, i = argv[i + 1], i + 2
-            continue
-        if token.startswith("--physics-helper="):
-            value = token.split("=", 1)[1]
-        else:
-            rest.append(token)
-        i += 1
+    value, rest = _pop_option(argv, "--physics-helper", "auto, on or off")
+    value = "auto" if value is None else value
     if value not in ("auto", "on", "off"):
         raise ValueError(f"--physics-helper must be auto, on or off, got {value!r}")
     return value, rest
@@ -171,26 +160,35 @@ def _zoo_train(argv: list[str], resume: bool, batched: bool, helper_process: boo
     return 0
 
 
+def _pop_option(argv: list[str], option: str, allowed: str) -> tuple[str | None, list[str]]:
+    """
+    The value of sb3-gae's own ``option`` (``--opt V`` or ``--opt=V``; the last one wins; None when absent) and
+    ``argv`` without it, for the command line rl-zoo3 sees.
+    """
+    value: str | None = None
+    rest: list[str] = []
+    i = 0
+    while i < len(argv):
+        token = argv[i]
+        if token == option:
+            if i + 1 >= len(argv):
+                raise ValueError(f"{option} needs a value: {allowed}")
+            value, i = argv[i + 1], i + 2
+            continue
+        if token.startswith(f"{option}="):
+            value = token.split("=", 1)[1]
+        else:
+            rest.append(token)
+        i += 1
+    return value, rest
+
+
 def _n_envs_to_params(argv: list[str]) -> list[str]:
     """
     ``--n-envs N`` (sb3-gae's shorthand; rl-zoo3's train has no such option) becomes ``n_envs:N`` in ``-params``,
     merged into a ``-params`` already given.
     """
-    n_envs: str | None = None
-    rest: list[str] = []
-    i = 0
-    while i < len(argv):
-        token = argv[i]
-        if token == "--n-envs":
-            if i + 1 >= len(argv):
-                raise ValueError("--n-envs needs a value")
-            n_envs, i = argv[i + 1], i + 2
-            continue
-        if token.startswith("--n-envs="):
-            n_envs = token.split("=", 1)[1]
-        else:
-            rest.append(token)
-        i += 1
+    n_envs, rest = _pop_option(argv, "--n-envs", "a positive integer")
     if n_envs is None:
         return rest
     if not n_envs.isdigit() or int(n_envs) < 1:

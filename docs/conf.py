@@ -44,6 +44,8 @@ exclude_patterns = [
     ".DS_Store",
     # drafts of README sections, written relative to the repository root (they are tested with README.md)
     "*_readme_section.md",
+    # the package's long description on PyPI (setup.cfg), not a page of this site
+    "long_description.md",
 ]
 templates_path: list[str] = []
 

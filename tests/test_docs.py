@@ -161,7 +161,7 @@ def test_docs_build_with_warnings_as_errors_and_links_resolve(tmp_path):
     assert result.returncode == 0, f"sphinx failed:\n{result.stdout}\n{result.stderr}"
     assert (site / "index.html").exists()
     for page in DOCS.glob("*.md"):
-        if not page.name.endswith("_readme_section.md"):
+        if not page.name.endswith("_readme_section.md") and page.name != "long_description.md":  # not site pages
             assert (site / page.with_suffix(".html").name).exists(), f"{rel(page)} was not built"
     broken = broken_internal_links(site)
     assert not broken, "broken internal links:\n" + "\n".join(broken)

@@ -14,8 +14,8 @@ __all__ = ["GaeHumanoidEnv"]
 class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     r"""
     ## Description
-    The 3D humanoid walking task of the GAE paper ("Generalized Advantage Estimation for Policy
-    Gradients", the text in ``shared/paper/gae-paper.txt``, §6.2, Figure 1). The robot is a humanoid of
+    The 3D humanoid walking task of the GAE paper (Schulman et al., "High-Dimensional
+    Continuous Control Using Generalized Advantage Estimation", arXiv:1506.02438, §6.2, Figure 1). The robot is a humanoid of
     our own design (``gae_envs/assets/gae_humanoid.xml``): a torso with a head, two legs of a thigh
     and a shin with a rigid foot (there are no ankles), and two single-piece arms. It stands 1.59 m tall
     and weighs 14.3 kg. Its root (the torso) floats freely; 10 hinges are actuated: per leg hip roll,

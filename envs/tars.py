@@ -14,8 +14,8 @@ __all__ = ["GaeTARSEnv"]
 class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     r"""
     ## Description
-    The non-humanoid walking task of the GAE paper ("Generalized Advantage Estimation for Policy
-    Gradients", the text in ``shared/paper/gae-paper.txt``, §6.2, Figure 2): "a model inspired by the
+    The non-humanoid walking task of the GAE paper (Schulman et al., "High-Dimensional
+    Continuous Control Using Generalized Advantage Estimation", arXiv:1506.02438, §6.2, Figure 2): "a model inspired by the
     'TARS' robot from the recent film *Interstellar* (2014)", here of our own design
     (``gae_envs/assets/gae_tars.xml``; the paper describes its model no further than 21 state dimensions
     and 4 actions).

@@ -39,7 +39,7 @@ GRID_KEYS = {
     "checkpoint_freq",
     "baseline",
 }
-VARIANT_KEYS = {"label", "algo", "params", "env_params"}
+VARIANT_KEYS = {"label", "algo", "params", "env_params", "seeds"}
 #: zoo keys whose value would name code to import (wrappers, callbacks) or a string rl-zoo3 evaluates
 CODE_KEYS = {"env_wrapper", "vec_env_wrapper", "callback", "replay_buffer_class"}
 EVALUATED_KEYS = {"policy_kwargs", "replay_buffer_kwargs", "monitor_kwargs", "normalize"}
@@ -106,7 +106,8 @@ def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
         bad = set(variant) - VARIANT_KEYS
         if bad or "algo" not in variant or "label" not in variant:
             raise ValueError(
-                f"{path}: variants[{i}] needs 'label' and 'algo' (and optional 'params', 'env_params'), got {sorted(variant)}"
+                f"{path}: variants[{i}] needs 'label' and 'algo' (and optional 'params', 'env_params', 'seeds'), "
+                f"got {sorted(variant)}"
             )
         if not re.fullmatch(r"(zoo:)?[A-Za-z_][A-Za-z0-9_]*", str(variant["algo"])):
             raise ValueError(f"{path}: variants[{i}].algo must be an algorithm name, got {variant['algo']!r}")
@@ -116,6 +117,8 @@ def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
             except ZooConfigError as err:
                 raise ValueError(f"{path}: variants[{i}].algo: {err}") from None
         _check_params(f"{path}: variants[{i}].params", variant.get("params") or {})
+        if "seeds" in variant:
+            _seed_list(f"{path}: variants[{i}].seeds", variant["seeds"])
         _check_env_params(f"{path}: variants[{i}].env_params", variant.get("env_params") or {}, grid["envs"])
     labels = [str(variant["label"]) for variant in grid["variants"]]
     if len(set(labels)) != len(labels):
@@ -161,11 +164,25 @@ class Cell:
         return f"{slug}__{digest[:12]}"
 
 
+def _seed_list(where: str, seeds: Any) -> list[int]:
+    """A grid's or a variant's ``seeds``: a count ``n`` (seeds ``0 .. n-1``) or a list of integers."""
+    if isinstance(seeds, int) and not isinstance(seeds, bool) and seeds > 0:
+        return list(range(seeds))
+    if isinstance(seeds, list) and seeds and all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        return [int(s) for s in seeds]
+    raise ValueError(f"{where}: a positive count or a non-empty list of integer seeds, got {seeds!r}")
+
+
 def cells(grid: dict[str, Any]) -> list[Cell]:
-    seeds = grid.get("seeds", 1)
-    seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    """
+    The grid's cells, seed-major: a sweep stopped half-way has every variant at (nearly) the same number of seeds.
+    A variant's own ``seeds`` replaces the grid's for that variant (e.g. fewer seeds for a slow baseline).
+    """
+    grid_seeds = _seed_list("seeds", grid.get("seeds", 1))
+    variant_seeds = [_seed_list("seeds", v["seeds"]) if "seeds" in v else grid_seeds for v in grid["variants"]]
+    extra = sorted({seed for seeds in variant_seeds for seed in seeds} - set(grid_seeds))
+    seed_list = grid_seeds + extra
     n_envs = grid.get("n_envs")
-    # seed-major order: a sweep stopped half-way has every variant at (nearly) the same number of seeds
     return [
         Cell(
             env=env,
@@ -180,7 +197,8 @@ def cells(grid: dict[str, Any]) -> list[Cell]:
         )
         for seed in seed_list
         for env in grid["envs"]
-        for v in grid["variants"]
+        for v, seeds in zip(grid["variants"], variant_seeds, strict=True)
+        if seed in seeds
     ]
 
 

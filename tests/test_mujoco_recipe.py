@@ -137,3 +137,19 @@ def test_walker_recipe_grid_runs_the_recipe():
         for key, value in expected.items():
             assert conf[key] == pytest.approx(value), key
         assert set(conf) - set(expected) <= {"policy", "callback"}, set(conf) - set(expected)
+
+
+def test_the_table_grid_runs_the_plain_recipe_on_every_task():
+    """benchmarks/grids/mujoco_table.yml: "GAETRPO (recipe)" is the recipe on all five tasks, the tuned Hopper-v5 and
+    Walker2d-v5 entries put back to it, so that no task's row carries a per-task search."""
+    grid = load_grid(ROOT / "benchmarks" / "grids" / "mujoco_table.yml")
+    recipe_cells = {c.env: c for c in cells(grid) if c.label == "GAETRPO (recipe)" and c.seed == 3}
+    assert sorted(recipe_cells) == sorted(V5_ENVS[1:])
+    tanh = {"net_arch": {"pi": [64, 64], "vf": [64, 64]}, "activation_fn": "tanh", "log_std_init": 0.0}
+    for env, cell in recipe_cells.items():
+        got, want = zoo_entry(cell), recipe(env)
+        assert got["n_timesteps"] == 1_000_000
+        for key in set(want) - {"n_timesteps", "policy_kwargs"}:
+            assert got[key] == want[key], (env, key)
+        kwargs = got["policy_kwargs"]
+        assert kwargs == tanh or kwargs == want["policy_kwargs"], env

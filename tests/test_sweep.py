@@ -357,3 +357,37 @@ def test_record_keeps_the_entry_the_run_read_when_the_zoo_file_changes_during_it
     assert result["zoo_entry"] == before and before["gae_lambda"] != 0.5
     assert zoo_entry(cell)["gae_lambda"] == 0.5  # the zoo file as of now differs...
     assert sweep_grid.stale_results(grid, [result]) == {cell.cell_id: ["gae_lambda"]}  # ...and the report says so
+
+
+def test_a_variant_s_own_seeds_replace_the_grid_s(tmp_path):
+    text = (
+        "name: s\nenvs: [CartPole-v1, Acrobot-v1]\nn_timesteps: 512\nseeds: [3, 4, 5]\n"
+        "variants:\n  - {label: a, algo: gae_trpo}\n  - {label: b, algo: gae_trpo, seeds: [4, 9]}\n"
+    )
+    (tmp_path / "g.yml").write_text(text)
+    grid = load_grid(tmp_path / "g.yml")
+    order = [(c.seed, c.env, c.label) for c in cells(grid)]
+    assert order == [
+        (3, "CartPole-v1", "a"),
+        (3, "Acrobot-v1", "a"),
+        (4, "CartPole-v1", "a"),
+        (4, "CartPole-v1", "b"),
+        (4, "Acrobot-v1", "a"),
+        (4, "Acrobot-v1", "b"),
+        (5, "CartPole-v1", "a"),
+        (5, "Acrobot-v1", "a"),
+        (9, "CartPole-v1", "b"),
+        (9, "Acrobot-v1", "b"),
+    ]
+    # a variant's seeds do not enter its cells' definitions, so adding seeds later keeps the finished cells' ids
+    plain = load_grid_text(tmp_path, text.replace(", seeds: [4, 9]", ""))
+    assert {c.cell_id for c in cells(plain) if c.label == "b" and c.seed == 4} <= {c.cell_id for c in cells(grid)}
+    for bad in ("[]", "0", "[1.5]", "true"):
+        (tmp_path / "bad.yml").write_text(text.replace("seeds: [4, 9]", f"seeds: {bad}"))
+        with pytest.raises(ValueError, match=r"variants\[1\]\.seeds"):
+            load_grid(tmp_path / "bad.yml")
+
+
+def load_grid_text(tmp_path, text):
+    (tmp_path / "plain.yml").write_text(text)
+    return load_grid(tmp_path / "plain.yml")

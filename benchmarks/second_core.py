@@ -19,7 +19,7 @@ How can the batched robots' physics use the second core? Three ways, each measur
 Run it with nothing else running::
 
     OMP_NUM_THREADS=1 python benchmarks/second_core.py --switch-interval 0.0001 \
-        --json benchmarks/results/issue14_helper/second_core.json
+        --json benchmarks/results/speed/physics_helper/second_core.json
 """
 
 from __future__ import annotations

@@ -49,18 +49,26 @@ def bullet(head: str) -> str:
     return " ".join(text[start : end if end >= 0 else len(text)].split())
 
 
+ARCHIVED = {"fig45_robots", "fig4_humanoid_1m", "fig5_tars_1m", "robots_learnable", "peers_mujoco"}
+
+
+def folder(name: str) -> Path:
+    """A study's result folder: superseded studies are kept under ``archive/``."""
+    return RESULTS / "archive" / name if name in ARCHIVED else RESULTS / name
+
+
 def grid(name: str) -> dict[str, Any]:
     return yaml.safe_load((GRIDS / f"{name}.yml").read_text(encoding="utf-8"))
 
 
 def summary(name: str) -> dict[tuple[str, str], dict[str, Any]]:
-    rows = json.loads((RESULTS / name / "summary.json").read_text(encoding="utf-8"))
+    rows = json.loads((folder(name) / "summary.json").read_text(encoding="utf-8"))
     return {(row["env"], row["label"]): row for row in rows}
 
 
 def runs(name: str) -> list[dict[str, Any]]:
     """The committed runs of a sweep, from its ``curves.csv`` (what ``sweep.py report`` reads without ``runs/``)."""
-    return sweep_report.results_from_csv(RESULTS / name / "curves.csv")
+    return sweep_report.results_from_csv(folder(name) / "curves.csv")
 
 
 def per_run(name: str, key: str, reduce: Any) -> dict[tuple[str, str], list[float]]:
@@ -402,8 +410,8 @@ def test_throughput():
 def test_recipe_repeats():
     """The README's rate of sb3-gae train itself: its repeats against the physics measured around each run."""
     text = bullet("Throughput")
-    path = RESULTS / "issue14_zoo_stack_ab" / "recipe_repeats_534cfe4.json"
-    assert "benchmarks/results/issue14_zoo_stack_ab/" in text
+    path = RESULTS / "speed/zoo_stack_ab" / "recipe_repeats_534cfe4.json"
+    assert "benchmarks/results/speed/zoo_stack_ab/" in text
     repeats = json.loads(path.read_text(encoding="utf-8"))["batched_report"]["recipe_repeats"]["GaeHumanoid-v0"]["repeats"]
     rates = [r["sb3_gae_train"]["steps_per_s"] for r in repeats]
     ratios = [r["sb3_gae_train"]["steps_per_s"] / np.mean(r["physics_before_after"]) for r in repeats]
@@ -422,8 +430,8 @@ def test_recipe_repeats():
 def test_physics_helper_numbers():
     """The README's rate of sb3-gae train with the physics helper, and the helper's A/B, from their result files."""
     text = bullet("Throughput")
-    path = RESULTS / "issue14_helper" / "recipe_repeats.json"
-    assert "benchmarks/results/issue14_helper/" in text
+    path = RESULTS / "speed/physics_helper" / "recipe_repeats.json"
+    assert "benchmarks/results/speed/physics_helper/" in text
     report = json.loads(path.read_text(encoding="utf-8"))["batched_report"]["recipe_repeats"]["GaeHumanoid-v0"]
     repeats = report["repeats"]
     rates = [r["sb3_gae_train"]["steps_per_s"] for r in repeats]
@@ -439,7 +447,7 @@ def test_physics_helper_numbers():
     assert f"{min(speedups):.2f}–{max(speedups):.2f}× its rate with `--physics-helper off`" in text
     assert f"(median {np.median(speedups):.2f})" in text
     assert min(ratios) >= 0.5  # "issue 14's goal on every repeat" (docs/vector_envs.md, the changelog)
-    second = json.loads((RESULTS / "issue14_helper" / "recipe_repeats_before.json").read_text(encoding="utf-8"))
+    second = json.loads((RESULTS / "speed/physics_helper" / "recipe_repeats_before.json").read_text(encoding="utf-8"))
     rows = second["batched_report"]["recipe_repeats"]["GaeHumanoid-v0"]["repeats"]
     ratios = [r["sb3_gae_train"]["steps_per_s"] / np.mean(r["physics_before_after"]) for r in rows]
     times = [r["sb3_gae_train"]["steps_per_s"] / r["gaetrpo_before_steps_per_s"] for r in rows]
@@ -448,7 +456,7 @@ def test_physics_helper_numbers():
     assert f"{min(ratios):.2f}–{max(ratios):.2f} (median {np.median(ratios):.2f})" in text
     assert f"{min(times):.1f}–{max(times):.1f}× GAETRPO before issue 14 timed in the same repeats" in text
     docs = " ".join((ROOT / "docs" / "vector_envs.md").read_text(encoding="utf-8").split())
-    ab = json.loads((RESULTS / "issue14_helper" / "helper_ab.json").read_text(encoding="utf-8"))["batched_report"]
+    ab = json.loads((RESULTS / "speed/physics_helper" / "helper_ab.json").read_text(encoding="utf-8"))["batched_report"]
     for start, label in (("scratch", "from scratch"), ("gait model", "from the gait model")):
         row = ab["helper_ab"][f"GaeHumanoid-v0, {start}"]
         off, on = (spaced(float(np.median(row["steps_per_s"][k]))) for k in ("off", "on"))

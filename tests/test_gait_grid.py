@@ -111,3 +111,30 @@ def test_a_real_cell_is_evaluated_as_an_independent_rollout(tmp_path):
     assert f"| lambda=0 | {mean['length']:.0f}, {mean['forward_speed']:.2f}" in (out / "gait_eval.md").read_text()
     (out / "cells").rename(tmp_path / "moved")  # the saved evaluation stands in for the cell folder
     assert gait_grid.evaluate_cells(load_grid(path), out, episodes=2) == {cell.cell_id: saved}
+
+
+def test_python_line_grid_ends_at_the_recipe():
+    """benchmarks/grids/python_line_gait.yml: the first variant is GAETRPO's defaults (what the Python line builds),
+    the last is the zoo's GaeHumanoid-v0 recipe, key for key, and each variant keeps the ones before it."""
+    import ast
+    from pathlib import Path
+
+    import yaml
+    from sweep_grid import zoo_entry
+
+    from sb3_gae.zoo import hyperparams_dir
+
+    grid = load_grid(Path(__file__).resolve().parents[1] / "benchmarks" / "grids" / "python_line_gait.yml")
+    entries = [zoo_entry(c) for c in cells(grid) if c.seed == 0]
+    assert entries[0] == {"policy": "MlpPolicy", "n_timesteps": 5_000_000}
+    for before, after in zip(entries, entries[1:]):
+        kept = {k: v for k, v in before.items() if k != "n_steps"}
+        assert kept.items() <= after.items()
+    recipe = yaml.safe_load((hyperparams_dir() / "gae_trpo.yml").read_text())["GaeHumanoid-v0"]
+    recipe = {k: v for k, v in recipe.items() if k not in ("callback", "n_timesteps")}
+    recipe["normalize"] = ast.literal_eval(recipe["normalize"])
+    call = ast.parse(recipe["policy_kwargs"], mode="eval").body
+    recipe["policy_kwargs"] = {kw.arg: ast.literal_eval(kw.value) for kw in call.keywords}
+    defaults = {"gamma": 0.99, "vf_lambda": 1.0, "target_kl": 0.01, "vf_target_kl": 0.05}  # GAETRPO's own defaults
+    last = {k: v for k, v in entries[-1].items() if k != "n_timesteps"}
+    assert {**defaults, **last} == recipe

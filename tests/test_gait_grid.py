@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import subprocess
 
@@ -127,7 +128,7 @@ def test_python_line_grid_ends_at_the_recipe():
     grid = load_grid(Path(__file__).resolve().parents[1] / "benchmarks" / "grids" / "python_line_gait.yml")
     entries = [zoo_entry(c) for c in cells(grid) if c.seed == 0]
     assert entries[0] == {"policy": "MlpPolicy", "n_timesteps": 5_000_000}
-    for before, after in zip(entries, entries[1:]):
+    for before, after in itertools.pairwise(entries):
         kept = {k: v for k, v in before.items() if k != "n_steps"}
         assert kept.items() <= after.items()
     recipe = yaml.safe_load((hyperparams_dir() / "gae_trpo.yml").read_text())["GaeHumanoid-v0"]

@@ -151,6 +151,7 @@ class GaeLocomotionEnv(MujocoEnv):
         self._last_finite_state = np.concatenate([self.data.qpos, self.data.qvel])  # [qpos, qvel], not the caller's
         self._observation = self._last_finite_state[self.observation_start :]
         self._terms.set_coefficients(self.coefs)
+        self._episode_steps = 0  # steps since the last reset (named in a MuJoCo error)
         #: the compiled step and MuJoCo's instability count at the end of the last step or reset
         self._binding = physics.Binding(self.model, self.data, self._control_dt, self._terms, self._last_finite_state)
 
@@ -177,10 +178,14 @@ class GaeLocomotionEnv(MujocoEnv):
         binding = self._binding
         if terms._coefs is not self.coefs:  # new coefficients
             terms.set_coefficients(self.coefs)
-        if physics.COMPILED_STEP:
+        self._episode_steps += 1
+        if physics.COMPILED_STEP:  # opt-in: a MuJoCo error here ends the process (gae_envs.physics)
             binding.step()
         else:
-            self._python_physics(model, data)
+            try:
+                self._python_physics(model, data)
+            except mujoco.FatalError as error:
+                raise self.mujoco_error(error) from error
             binding.finish()
         forward, ctrl, impact, alive, cost, x_velocity, x_position, root_height, _, unstable, terminated = (
             binding.report.tolist()
@@ -200,6 +205,12 @@ class GaeLocomotionEnv(MujocoEnv):
             self.render()
         # the observation is a copy (the caller may modify it); truncation is left to gym.make's TimeLimit
         return self._observation.copy(), terms.reward[0], terminated == 1.0, False, info
+
+    def mujoco_error(self, error: mujoco.FatalError) -> mujoco.FatalError:
+        """MuJoCo's ``error`` in this env's step, as ``mujoco.FatalError`` naming the env, its model file and the step."""
+        name = self.spec.id if self.spec is not None else type(self).__name__
+        where = f"{name} ({type(self).__name__} on {self.fullpath}), step {self._episode_steps} of the episode"
+        return mujoco.FatalError(f"{where}: MuJoCo error: {error}")
 
     def _python_physics(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
         """What :meth:`gae_envs.physics.Binding.step` does before :meth:`~gae_envs.physics.Binding.finish`, from Python."""
@@ -235,6 +246,7 @@ class GaeLocomotionEnv(MujocoEnv):
         mujoco.mj_setState(new.model, new.data, state, spec)
         mujoco.mj_forward(new.model, new.data)
         new._last_finite_state[:] = self._last_finite_state
+        new._episode_steps = self._episode_steps
         new._binding.mark_counters()  # the copy's own (fresh) MuJoCo counters
         if self._np_random is not None:
             new._np_random = copy.deepcopy(self._np_random, memo)
@@ -256,6 +268,7 @@ class GaeLocomotionEnv(MujocoEnv):
         self.set_state(qpos, qvel)
         mujoco.mj_getState(self.model, self.data, self._last_finite_state, _QPOS_QVEL)
         self._binding.mark_counters()
+        self._episode_steps = 0
         return self._last_finite_state[self.observation_start :].copy()
 
     def _get_reset_info(self) -> dict[str, Any]:

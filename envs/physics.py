@@ -1,4 +1,4 @@
-"""The single environment's step as one compiled call: MuJoCo's own C ``mj_step`` called from Numba.
+"""The single environment's step: its terms as one compiled call, and (opt-in) its MuJoCo calls compiled too.
 
 One step of :class:`gae_envs.base.GaeLocomotionEnv` is ``frame_skip`` calls of ``mj_step`` with a copy of
 ``data.sensordata`` after each, the state after the last one, MuJoCo's instability counters and the reward terms
@@ -12,11 +12,15 @@ calls give (``tests/test_envs.py``). The terms are the same compiled function th
 
 The batched env does not use this module: ``mujoco.rollout`` steps its worlds.
 
-``COMPILED_STEP`` says whether this process found the library. Where it did not (a platform whose ``mujoco``
-wheel names it otherwise), the single env makes the same calls from Python, with the same results.
-
-MuJoCo's error handler (``mju_error``, e.g. for a model whose arena is too small) raises a Python exception in
-the bindings; called from here, it would end the process instead. The GAE robots' models never raise it.
+By default the single env makes the MuJoCo calls from Python (``mujoco.mj_step``, ...) and then calls
+:meth:`Binding.finish`, the compiled rest of the step: MuJoCo's error handler (``mju_error``, e.g. for a model
+whose ``<size memory>`` is too small) raises ``mujoco.FatalError`` in the bindings, and the env raises it again
+naming itself and the step. Called from :meth:`Binding.step`, the same error cannot unwind through the compiled
+code: MuJoCo prints it and ends the process with exit code 1 (no exception, no ``finally``, no checkpoint).
+So the whole compiled call is opt-in: set ``COMPILED_STEP = True`` (this module's switch, read at every step)
+for a model known not to fail; ``LIBRARY_LOADED`` says whether this process found the library it needs. It
+gives the same numbers bit for bit; measured, the step cost 1.15-1.26x its physics compiled against
+1.48-1.72x with the calls from Python (``docs/envs.md``, "Step cost").
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ from numpy.typing import NDArray
 
 from .terms import StepTerms, _world_terms
 
-__all__ = ["COMPILED_STEP", "REPORT", "Binding"]
+__all__ = ["COMPILED_STEP", "LIBRARY_LOADED", "REPORT", "Binding"]
 
 _QPOS_QVEL = int(mujoco.mjtState.mjSTATE_QPOS) | int(mujoco.mjtState.mjSTATE_QVEL)
 _TIME = int(mujoco.mjtState.mjSTATE_TIME)
@@ -64,8 +68,11 @@ def _load() -> bool:
     return True
 
 
-#: whether the single env steps through :meth:`Binding.step` (MuJoCo's C library found and loaded)
-COMPILED_STEP: bool = _load()
+#: whether MuJoCo's C library was found and loaded (what :meth:`Binding.step` calls)
+LIBRARY_LOADED: bool = _load()
+#: whether the single env steps through :meth:`Binding.step` (off: the MuJoCo calls from Python, whose errors
+#: are Python exceptions; on needs ``LIBRARY_LOADED``, and a MuJoCo error then ends the process)
+COMPILED_STEP: bool = False
 
 # the C functions, resolved by symbol name when Numba links (so the compiled code can be cached on disk);
 # pointers are passed as integers (the same register on every 64-bit ABI)

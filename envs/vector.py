@@ -33,7 +33,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from . import MAX_EPISODE_STEPS
-from .base import GaeLocomotionEnv
+from .base import INSTABILITY_WARNINGS, GaeLocomotionEnv
 from .helper import PhysicsHelper
 from .helper import supported as helper_supported
 from .humanoid import GaeHumanoidEnv
@@ -78,6 +78,7 @@ def _finish_step(
     state: NDArray[np.float64],
     finite_state: NDArray[np.float64],
     elapsed: NDArray[np.int64],
+    warned: NDArray[np.bool_],
     max_episode_steps: int,
     control_dt: float,
     half_timestep: float,
@@ -95,12 +96,13 @@ def _finish_step(
     """Everything a batched step does after the rollout, world by world, in one compiled loop.
 
     For world ``b``: its final ``[qpos, qvel]`` into the terms' record (the terms read the rollout's sensor
-    readings where the rollout wrote them); whether MuJoCo reset
-    (or stopped) it during the step (its time is not the start time plus ``control_dt``; an automatic reset sets
-    it to 0, and a warning stops the world's rollout); the terms (``gae_envs.terms._world_terms``, the single
-    environment's own); the new state, the last finite ``[qpos, qvel]``, the episode step count, the reward, the
-    termination and the truncation (``max_episode_steps`` < 1: none); and the step's info values, the rows of
-    ``info`` in the order of ``_FLOAT_INFO_KEYS``, and ``info_unstable``.
+    readings where the rollout wrote them); whether MuJoCo reset (or stopped) it during the step: ``warned[b]``
+    (its warning counters, read by ``GaeVectorEnv._read_warnings``), or its time is not the start time plus
+    ``control_dt`` (an automatic reset sets it to 0, and a warning stops the world's rollout); the terms
+    (``gae_envs.terms._world_terms``, the single environment's own); the new state, the last finite
+    ``[qpos, qvel]``, the episode step count, the reward, the termination and the truncation
+    (``max_episode_steps`` < 1: none); and the step's info values, the rows of ``info`` in the order of
+    ``_FLOAT_INFO_KEYS``, and ``info_unstable``.
     """
     n_worlds, n_sub, n_state = state_out.shape
     n_qv = finite_state.shape[1]
@@ -109,7 +111,7 @@ def _finish_step(
         final = state_out[b, n_sub - 1]
         for j in range(n_qv):
             inputs[b, n_action + j] = final[1 + j]
-        flags[b, 0] = abs(final[0] - (state[b, 0] + control_dt)) > half_timestep
+        flags[b, 0] = warned[b] or abs(final[0] - (state[b, 0] + control_dt)) > half_timestep
         _world_terms(b, rollout_sensordata, inputs, flags, integers, constants, outputs)
         unstable = flags[b, 1]
         for j in range(n_state):
@@ -160,8 +162,12 @@ class GaeVectorEnv(VectorEnv):
     :class:`~gymnasium.vector.SyncVectorEnv` builds it from the single environments' infos.
 
     Bad input: an action of the wrong shape raises ``ValueError``. A world with a NaN or infinite action, or
-    whose physics goes unstable (non-finite state, MuJoCo's automatic reset), ends its episode with
+    whose physics goes unstable (non-finite state; MuJoCo's bad-qpos/qvel/qacc warning and automatic reset, read
+    as the single environment reads it, ``frame_skip=1`` included), ends its episode with
     ``info["unstable"] = True`` and the single environment's unstable-step terms; the other worlds are untouched.
+    A MuJoCo error (``mujoco.FatalError``, e.g. a model whose ``<size memory>`` is too small) is raised again
+    naming the env, its model file and the step; on MuJoCo's own thread pool (``nthread >= 2``) MuJoCo cannot
+    raise it and ends the process instead, so use ``nthread=1`` (or the helper) for a model that may fail.
 
     :param num_envs: number of worlds ``N`` (>= 1)
     :param nthread: threads of MuJoCo's pool stepping the worlds (>= 1; default: the cores this process may
@@ -172,9 +178,11 @@ class GaeVectorEnv(VectorEnv):
     :param helper_process: step the last ``num_envs // 2`` worlds' physics in a second Python process
         (:class:`gae_envs.helper.PhysicsHelper`, shared memory) while this one steps the first half: the same
         numbers, about 1.3x the step rate of 32 humanoid worlds on 2 cores (``benchmarks/second_core.py``). The
-        helper spins on a core while steps keep coming, so use it only where nothing else (torch's OpenMP threads)
-        wants that core between steps; GAETRPO's collector runs torch on one thread while it steps such a batch
-        (docs/vector_envs.md, "Speed"). Needs ``num_envs >= 2`` and an x86 processor (:func:`gae_envs.helper.supported`).
+        helper spins on a core for a few milliseconds after each step, so use it only where nothing else (torch's
+        OpenMP threads) wants that core between steps; GAETRPO's collector runs torch on one thread while it steps
+        such a batch (docs/vector_envs.md, "Speed"). Needs ``num_envs >= 2`` and a POSIX system
+        (:func:`gae_envs.helper.supported`). A step waits for the helper at most ``helper.timeout_s`` (60 s),
+        then raises ``RuntimeError`` naming its pid and state (see :class:`gae_envs.helper.PhysicsHelper`)
     :param env_kwargs: the single environment's keyword arguments (reward coefficients, ``frame_skip``, ...),
         validated by the single environment itself
     """
@@ -216,7 +224,7 @@ class GaeVectorEnv(VectorEnv):
         if helper_process and num_envs < 2:
             raise ValueError(f"helper_process needs num_envs >= 2 (the helper steps half of the worlds), got {num_envs}")
         if helper_process and not helper_supported():
-            raise ValueError("helper_process needs an x86 processor (the helper's hand-over relies on x86's store order)")
+            raise ValueError("helper_process needs a POSIX system (the helper hands over through pipes)")
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
 
@@ -280,6 +288,9 @@ class GaeVectorEnv(VectorEnv):
         self._terminations = np.zeros(n, dtype=bool)
         self._truncations = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)
+        self._warned = np.zeros(n, dtype=bool)  # worlds whose MuJoCo warning counters rose in this step
+        self._probe = mujoco.MjData(model)  # re-steps a world to read its counters (``_read_warnings``)
+        self._steps = 0  # steps since construction (named in a MuJoCo error)
 
     # -------------------------------------------------------------------------------------------- reset
 
@@ -347,26 +358,65 @@ class GaeVectorEnv(VectorEnv):
         return self._action
 
     def _physics(self, action: NDArray[np.float64]) -> None:
-        """Step every world ``frame_skip`` times with its action (``_controls``) on MuJoCo's pool (and the helper)."""
+        """
+        Step every world ``frame_skip`` times with its action (``_controls``) on MuJoCo's pool (and the helper),
+        and read which worlds raised a MuJoCo instability warning (``_read_warnings``). A MuJoCo error is raised
+        again as ``mujoco.FatalError`` naming the env and the step (after the helper has finished its rows).
+        """
         _controls(action, self._control, mujoco.mjMAXVAL)
+        self._steps += 1
         helper = self.helper
         rows = slice(0, self._split)  # this process's worlds; the helper's are stepped meanwhile
         if helper is not None:
             helper.start()
-        self._rollout.rollout(
-            self._models,
-            self._data,
-            self._state[rows],
-            self._control[rows],
-            control_spec=_CTRL,
-            skip_checks=True,
-            nstep=self.frame_skip,
-            state=self._state_out[rows],
-            sensordata=self._sensordata[rows],
-            chunk_size=self._chunk_size,
-        )
-        if helper is not None:
-            helper.wait()
+        error: mujoco.FatalError | None = None
+        try:
+            self._rollout.rollout(
+                self._models,
+                self._data,
+                self._state[rows],
+                self._control[rows],
+                control_spec=_CTRL,
+                skip_checks=True,
+                nstep=self.frame_skip,
+                state=self._state_out[rows],
+                sensordata=self._sensordata[rows],
+                chunk_size=self._chunk_size,
+            )
+        except mujoco.FatalError as failure:
+            error = failure
+        try:
+            if helper is not None:
+                helper.wait()
+            self._read_warnings()
+        except mujoco.FatalError as failure:
+            error = error or failure
+        if error is not None:
+            where = f"{type(self).__name__}(num_envs={self.num_envs}) on {self.template.fullpath}, step {self._steps}"
+            raise mujoco.FatalError(f"{where}: MuJoCo error: {error}") from error
+
+    def _read_warnings(self) -> None:
+        """
+        Which worlds raised MuJoCo's bad-qpos/qvel/qacc warning in this step (``self._warned``), as the single env
+        reads its counters. The rollout clears a world's counters when it starts it and stops the world at its
+        first warning, so a warning before the last substep shows as a time that stopped, and MuJoCo's automatic
+        reset in the last substep as a time put back to 0 and advanced one timestep, which ``_finish_step`` sees:
+        except with ``frame_skip=1`` in a step that started at time 0 (an episode's first step), where the two
+        times agree. Those worlds (one step per episode) are stepped once more here, from the same state and
+        control as the rollout, to read their counters.
+        """
+        warned = self._warned
+        warned[:] = False
+        if self.frame_skip != 1:
+            return
+        model, probe = self.model, self._probe
+        for b in np.flatnonzero(self._state[:, 0] < 0.5 * self._timestep).tolist():
+            mujoco.mj_setState(model, probe, self._state[b], _FULLPHYSICS)
+            probe.qacc_warmstart[:] = 0.0  # as the rollout starts each world
+            probe.ctrl[:] = self._control[b, 0]
+            probe.warning.number[:] = 0
+            mujoco.mj_step(model, probe)
+            warned[b] = bool(probe.warning.number[INSTABILITY_WARNINGS].any())
 
     def step(
         self, actions: Any
@@ -395,6 +445,7 @@ class GaeVectorEnv(VectorEnv):
             self._state,
             self._finite_state,
             self._elapsed,
+            self._warned,
             0 if self.max_episode_steps is None else self.max_episode_steps,
             self._control_dt,
             0.5 * self._timestep,

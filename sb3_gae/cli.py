@@ -27,7 +27,7 @@ commands:
                  --storage ...), plus --n-envs N (= -params n_envs:N), --resume (continue the
                  latest run of -f from its last checkpoint) and --physics-helper auto|on|off (the
                  batched robots step half their worlds in a second process; auto: on for gae_trpo
-                 on 2+ cores); default --algo gae_trpo
+                 when 2 cores are free for it); default --algo gae_trpo
   enjoy          run a trained agent and print its episode returns
   record-video   record a trained agent to MP4 (headless: MUJOCO_GL=egl)
   plot           learning curves of run folders to a PNG
@@ -112,12 +112,11 @@ def train(argv: Sequence[str]) -> int:
         except ZooConfigError as e:
             print(f"sb3-gae train: {e}", file=sys.stderr)
             return 2
-    if helper == "auto":
-        from gae_envs.helper import supported
-        from gae_envs.vector import available_cores
+    from sb3_gae.physics_helper_option import physics_helper
 
-        helper = "on" if known.algo == ALGO_NAME and available_cores() >= 2 and supported() else "off"
-    return _zoo_train(argv, resume, batched=known.vec_env == "dummy", helper_process=helper == "on")
+    batched = known.vec_env == "dummy"
+    with physics_helper(helper, known.algo, known.env, batched) as helper_process:  # holds its CPU slots
+        return _zoo_train(argv, resume, batched=batched, helper_process=helper_process)
 
 
 def _physics_helper_option(argv: list[str]) -> tuple[str, list[str]]:
@@ -125,7 +124,7 @@ def _physics_helper_option(argv: list[str]) -> tuple[str, list[str]]:
     ``--physics-helper {auto,on,off}`` (sb3-gae's; taken out of the command line rl-zoo3 sees): whether the
     batched robots' training env steps half of its worlds in a helper process
     (:class:`sb3_gae.common.vec_env.GaeSB3VecEnv`'s ``helper_process``). ``auto`` (the default): on for
-    ``gae_trpo`` (whose collector runs torch on one thread meanwhile) on an x86 machine with 2 or more cores.
+    ``gae_trpo`` when two cores are free for it (:mod:`sb3_gae.physics_helper_option`).
     """
     value, rest = _pop_option(argv, "--physics-helper", "auto, on or off")
     value = "auto" if value is None else value

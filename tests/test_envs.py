@@ -284,7 +284,7 @@ def test_compiled_step_equals_the_calls_from_python(env_id, monkeypatch, tmp_pat
     from Python give: every observation, reward, flag and info value, across resets, a NaN action, an
     instability and a change of coefficients."""
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory
-    assert gae_physics.COMPILED_STEP  # MuJoCo's C library was found: the compiled call is what runs here
+    assert gae_physics.LIBRARY_LOADED  # MuJoCo's C library was found: the compiled call can run here
     compiled, unstable = _trajectory(env_id, True, monkeypatch)
     python, _ = _trajectory(env_id, False, monkeypatch)
     assert len(compiled) == len(python) > 600

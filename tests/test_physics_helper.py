@@ -86,7 +86,11 @@ def test_helper_process_starts_and_stops_with_the_batch() -> None:
     pid, name = helper.pid, helper._memory.name
     env.reset(seed=0)
     env.step(np.zeros((4, 10)))
-    assert alive(pid) and os.path.exists(f"/dev/shm/{name}")
+    assert alive(pid)
+    # the block's name is unlinked at once (nothing to leak), and the helper maps it through the inherited descriptor
+    assert not os.path.exists(f"/dev/shm/{name}")
+    with open(f"/proc/{pid}/maps") as maps:
+        assert f"/dev/shm/{name} (deleted)" in maps.read()
     env.close()
     assert wait_gone(pid) and not os.path.exists(f"/dev/shm/{name}")
     env.close()  # a second close is harmless
@@ -138,13 +142,17 @@ def test_helper_parameter_is_checked() -> None:
         GaeHumanoidVectorEnv(num_envs=1, helper_process=True)
 
 
-def test_helper_refused_off_x86(monkeypatch: Any) -> None:
+def test_helper_runs_on_any_processor_of_a_posix_system(monkeypatch: Any) -> None:
+    """The hand-over's memory order comes from its pipes' system calls: no processor is refused; a system without
+    POSIX pipes and poll is."""
     import gae_envs.helper
 
     monkeypatch.setattr("platform.machine", lambda: "aarch64")
+    assert gae_envs.helper.supported()
+    monkeypatch.setattr(gae_envs.helper.os, "name", "nt")
     assert not gae_envs.helper.supported()
     monkeypatch.setattr("gae_envs.vector.helper_supported", gae_envs.helper.supported)
-    with pytest.raises(ValueError, match="helper_process needs an x86 processor"):
+    with pytest.raises(ValueError, match="helper_process needs a POSIX system"):
         GaeHumanoidVectorEnv(num_envs=2, helper_process=True)
 
 
@@ -247,10 +255,11 @@ def test_zoo_hook_gives_the_helper_to_the_training_env_only() -> None:
     ],
 )
 def test_train_switches_the_helper(
-    monkeypatch: Any, options: list[str], algo: str, cores: int, x86: bool, expected: bool
+    monkeypatch: Any, tmp_path: Any, options: list[str], algo: str, cores: int, x86: bool, expected: bool
 ) -> None:
     from sb3_gae import cli
 
+    monkeypatch.setenv("GAE_ENVS_CPU_SLOTS", str(tmp_path))  # this test's own CPU slots, all free
     seen: dict[str, Any] = {}
 
     def fake_train(argv: list[str], resume: bool, batched: bool, helper_process: bool = False) -> int:
@@ -263,6 +272,11 @@ def test_train_switches_the_helper(
     assert cli.train(["--algo", algo, "--env", "GaeHumanoid-v0", *options]) == 0
     assert seen["helper_process"] is expected
     assert not any(token.startswith("--physics-helper") for token in seen["argv"])  # rl-zoo3 never sees it
+    from gae_envs.helper import claim_cpu_slots
+
+    slots = claim_cpu_slots(cores, total=cores)
+    assert slots is not None  # the run gave its slots back
+    slots.release()
 
 
 def test_train_refuses_a_bad_helper_value(capsys: Any) -> None:

@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 TORCH ?= torch==2.13.0
 EXTRAS ?= test
 
-.PHONY: install run test test-all lint format type docs bench bench-report
+.PHONY: install run test test-all lint format type docs bench bench-report results
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -41,6 +41,10 @@ docs:
 
 bench:
 	$(BIN)/python benchmarks/throughput.py
+
+# docs/results.md and the README's results table, from the committed result files (no training).
+results:
+	$(BIN)/python benchmarks/results_page.py
 
 # Every sweep's tables and plots, again, from the committed raw results (no training).
 bench-report:

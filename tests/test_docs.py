@@ -276,3 +276,37 @@ def test_every_environment_has_a_card_and_a_preview():
         assert isinstance(entry_point, str)
         assert f"```{{env-card}} {entry_point.replace(':', '.')}" in text, f"no env card for {env_id}"
         assert f"(_static/envs/{env_id}.png)" in text and (DOCS / "_static" / "envs" / f"{env_id}.png").exists()
+
+
+def test_env_table_is_the_envs():
+    """docs/envs.md's table of the two robots: sizes, coefficients, fall heights, control step and cap are the code's."""
+    import gymnasium as gym
+
+    import gae_envs
+
+    text = (DOCS / "envs.md").read_text(encoding="utf-8")
+    rows = {
+        line.split(" | ")[0].strip("| "): line.strip("|").split(" | ")[1:]
+        for line in text.splitlines()[:40]
+        if line.startswith("| ")
+    }
+    ids = [cell.strip(" `|") for cell in rows[""]]
+    assert ids == list(gae_envs.ENV_IDS)
+    for column, env_id in enumerate(ids):
+        env = gym.make(env_id)
+        unwrapped = env.unwrapped
+        kwargs = {k: p.default for k, p in inspect.signature(type(unwrapped).__init__).parameters.items()}
+        cell = {name: values[column].strip(" |") for name, values in rows.items()}
+        n_obs, nq, nv = map(
+            int, re.match(r"`Box\(-inf, inf, \((\d+),\)\)` = qpos (\d+) \+ qvel (\d+)", cell["observation"]).groups()
+        )
+        assert (n_obs, nq, nv) == (env.observation_space.shape[0], unwrapped.model.nq, unwrapped.model.nv)
+        n_act = int(re.match(r"`Box\(-1, 1, \((\d+),\)\)`", cell["action"]).group(1))
+        assert n_act == env.action_space.shape[0] and env.action_space.low.min() == -1 and env.action_space.high.max() == 1
+        weights = re.fullmatch(r"([\d.]+)·v − ([\de.-]+)‖τ‖² − ([\de.-]+) e² \+ ([\d.]+)", cell["reward defaults"]).groups()
+        expected = ("forward_reward_weight", "ctrl_cost_weight", "impact_cost_weight", "alive_reward")
+        assert tuple(map(float, weights)) == tuple(kwargs[name] for name in expected)
+        assert float(re.match(r"([\d.]+) m", cell["falls when root z <"]).group(1)) == kwargs["fall_threshold"]
+        assert cell["control step"].startswith(f"{unwrapped.dt:g} s")
+        assert cell["episode cap"].startswith(f"{env.spec.max_episode_steps} steps")
+        env.close()

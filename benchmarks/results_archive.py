@@ -17,6 +17,7 @@ from results_tables import (
     provenance,
     rel,
     report_commands,
+    sci,
     span,
     summary,
     sweep_table,
@@ -41,9 +42,16 @@ def figures_1m_study() -> Study:
     zero_finals = sorted(finals["GaeTARS-v0", "lambda=0"])
     carried = np.mean(zero_finals[:-1]) < min(np.mean(f) for key, f in finals.items() if key[1] != "lambda=0")
     folders = [ARCHIVE / "fig4_humanoid_1m", ARCHIVE / "fig5_tars_1m"]
+    settings = grid("fig4_humanoid_1m")
+    assert {k: v for k, v in settings.items() if k in ("seeds", "n_timesteps")} == {
+        k: v for k, v in grid("fig5_tars_1m").items() if k in ("seeds", "n_timesteps")
+    }
     return Study(
         title="Archived Figures 4 and 5 at 1M steps",
-        compared="λ on both robots with their first reward and TARS's narrow stance, 3 seeds × 1e6 steps per λ.",
+        compared=(
+            f"λ on both robots with their first reward and TARS's narrow stance, {settings['seeds']} seeds × "
+            f"{sci(settings['n_timesteps'])} steps per λ."
+        ),
         files=[f"{rel(folder)}/summary.json" for folder in folders],
         commands=[line for folder in folders for line in report_commands(folder)],
         table=sweep_table({**summary(folders[0]), **summary(folders[1])}, 1),
@@ -87,7 +95,7 @@ def peers_untuned_study() -> Study:
         title="Archived MuJoCo tasks with the untuned entries",
         compared=(
             f"GAETRPO's untuned `-v5` zoo entries of the time against rl-zoo3's TRPO and PPO, {settings['seeds']} seeds × "
-            "1e6 steps."
+            f"{sci(settings['n_timesteps'])} steps."
         ),
         files=[f"{rel(folder)}/summary.json"],
         commands=report_commands(folder),
@@ -113,7 +121,7 @@ def robots_first_reward_study() -> Study:
         title="Archived robots with their first reward",
         compared=(
             f"GAETRPO (λ = 0.96) against a random policy on both robots, first reward, {settings['seeds']} seeds × "
-            "1.5e5 steps."
+            f"{sci(settings['n_timesteps'])} steps."
         ),
         files=[f"{rel(folder)}/summary.json"],
         commands=report_commands(folder),

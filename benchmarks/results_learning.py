@@ -248,7 +248,7 @@ def critic_gain_study() -> Study:
 
 
 def figure3_study() -> Study:
-    folder = RESULTS / "fig3_cartpole"
+    folder, settings = RESULTS / "fig3_cartpole", grid("fig3_cartpole")
     rows = {label: row for (_, label), row in summary(folder).items()}
     auc = {label: row["auc_mean"] for label, row in rows.items()}
     best = max(auc, key=auc.__getitem__)
@@ -270,7 +270,11 @@ def figure3_study() -> Study:
         verdict.append("- Not met: " + "; ".join(claim for claim, ok in checks.items() if not ok) + ".")
     return Study(
         title="Figure 3 the lambda sweep on cart pole",
-        compared="GAETRPO at each λ and the paper's estimator without a value function on cart-pole (episodes ≤ 1000 steps).",
+        compared=(
+            f"GAETRPO at each λ and the paper's estimator without a value function on cart-pole (episodes ≤ "
+            f"{settings['env_kwargs']['max_episode_steps']} steps), {settings['seeds']} seeds × "
+            f"{steps(settings['n_timesteps'])}."
+        ),
         files=[f"{rel(folder)}/summary.json", f"{rel(folder)}/curves.csv"],
         commands=report_commands(folder),
         table=sweep_table(summary(folder), 1),

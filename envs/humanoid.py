@@ -108,7 +108,7 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     forward term still outweighed it in a fast gait: trained with the zoo recipe (10M steps), two of three
     seeds learned a bounding run at 1.5 m/s that fell after about 2.7 s (268 and 280 of 1000 steps; the
     third ran 1000 steps at 2.0 m/s). Under 2.0 all three seeds walk or run the whole episode (10 of 10
-    deterministic episodes of 1000 steps each); see the README's "Gaits" for the speeds. Torque weight 1e-5
+    deterministic episodes of 1000 steps each); docs/results.md, "Gaits of the robots", has the speeds. Torque weight 1e-5
     and impact weight 1e-5 are the first version's.
 
     ``info`` also holds ``cost`` (= −reward, the paper's cost), ``x_velocity``, ``x_position`` (root x),

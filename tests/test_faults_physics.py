@@ -7,6 +7,7 @@ too small) in the single env, the batch and the helper.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import signal
@@ -85,7 +86,8 @@ def test_a_stopped_helper_raises_within_the_deadline() -> None:
             env.step(np.zeros((2, 10)))
     finally:
         watchdog.cancel()
-        os.kill(pid, signal.SIGCONT)
+        with contextlib.suppress(ProcessLookupError):  # the watchdog may have ended it
+            os.kill(pid, signal.SIGCONT)
         env.close()
     assert wait_gone(pid)
 

@@ -262,8 +262,9 @@ def env_step_study() -> Study:
     return Study(
         title="The single env step against its physics",
         compared=(
-            "The robots' `env.step` against `mj_step × frame_skip` alone on the same states: the compiled step, the same "
-            "step making its MuJoCo calls from Python, and the code before the compiled step, in one window."
+            "The robots' `env.step` against `mj_step × frame_skip` alone on the same states, in one window: the compiled "
+            "step (opt-in, `gae_envs.physics.COMPILED_STEP`), the same step making its MuJoCo calls from Python (the "
+            "default since these runs), and the code before the compiled step."
         ),
         files=[
             rel(folder / "compiled_idle.json"),
@@ -275,9 +276,11 @@ def env_step_study() -> Study:
         ],
         table=table(header, body),
         verdict=[
-            f"- The step costs raw {span(raw)}× its physics and {span(wrapped)}× through `gym.make`: the ≤ 1.5× goal is "
-            f"{'reached' if max(raw) <= 1.5 else 'not reached'}; {'faster than' if faster else 'not faster than'} both "
-            "the Python calls and the code before it on every row."
+            f"- The compiled step costs raw {span(raw)}× its physics and {span(wrapped)}× through `gym.make`: the ≤ 1.5× "
+            f"goal is {'reached' if max(raw) <= 1.5 else 'not reached'}; "
+            f"{'faster than' if faster else 'not faster than'} both the Python calls and the code before it on every "
+            "row. With the calls from Python the step costs "
+            f"{span([r['python_calls_ratio'] for r in now.values()])}× its physics."
         ],
         provenance=[f"- Recorded: mujoco {meta['mujoco']}, {meta['cpus']} CPUs, {meta['machine']}."],
     )

@@ -61,7 +61,7 @@ def probe(env_id: str, sigma: float, episodes: int, seed: int, **env_kwargs: Any
         "env": env_id,
         "env_kwargs": {key: (list(value) if isinstance(value, tuple) else value) for key, value in env_kwargs.items()},
         "sigma": sigma,
-        "observation_dims": int(np.prod(env.observation_space.shape)),
+        "observation_dims": int(np.prod(env.observation_space.shape or ())),
         "mean_length": float(np.mean(lengths)),
         "min_length": int(np.min(lengths)),
         "ends": {end: ends.count(end) for end in sorted(set(ends))},

@@ -53,6 +53,7 @@ def run_env(env: gym.Env, raw: Any, actions: np.ndarray, states: np.ndarray | No
     With ``states`` given, the MuJoCo state before each step is recorded there (outside the timing).
     ``compiled=False`` makes the step's MuJoCo calls from Python (``gae_envs.physics.COMPILED_STEP`` off meanwhile).
     """
+    default = gae_envs.physics.COMPILED_STEP
     gae_envs.physics.COMPILED_STEP = compiled
     model, data = raw.model, raw.data
     elapsed = 0.0
@@ -64,7 +65,7 @@ def run_env(env: gym.Env, raw: Any, actions: np.ndarray, states: np.ndarray | No
         elapsed += CLOCK() - start
         if terminated or truncated:
             env.reset()
-    gae_envs.physics.COMPILED_STEP = True
+    gae_envs.physics.COMPILED_STEP = default
     return elapsed
 
 

@@ -48,15 +48,15 @@ results:
 
 # Every sweep's tables and plots, again, from the committed raw results (no training).
 bench-report:
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/fig3_cartpole.yml --out benchmarks/results/fig3_cartpole
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/fig45_robots.yml --out benchmarks/results/archive/fig45_robots --metrics return_mean x_velocity_mean --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/fig4_humanoid_1m.yml --out benchmarks/results/archive/fig4_humanoid_1m --metrics return_mean x_velocity_mean --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/fig5_tars_1m.yml --out benchmarks/results/archive/fig5_tars_1m --metrics return_mean x_velocity_mean --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/robots_learnable.yml --out benchmarks/results/archive/robots_learnable --metrics return_mean x_velocity_mean --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/critic_ablation.yml --out benchmarks/results/critic_ablation --metrics return_mean explained_variance --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/archive/peers_mujoco --metrics eval_return_mean --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/archive/peers_mujoco --metrics eval_return_mean --x wall_s --suffix _wall
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --metrics eval_return_mean --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --metrics eval_return_mean --x wall_s --suffix _wall
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --metrics eval_return_mean --x timesteps
-	$(BIN)/python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --metrics eval_return_mean --x wall_s --suffix _wall
+	$(BIN)/sb3-gae sweep report benchmarks/grids/fig3_cartpole.yml --out benchmarks/results/fig3_cartpole
+	$(BIN)/sb3-gae sweep report benchmarks/grids/fig45_robots.yml --out benchmarks/results/archive/fig45_robots --metrics return_mean x_velocity_mean --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/fig4_humanoid_1m.yml --out benchmarks/results/archive/fig4_humanoid_1m --metrics return_mean x_velocity_mean --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/fig5_tars_1m.yml --out benchmarks/results/archive/fig5_tars_1m --metrics return_mean x_velocity_mean --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/robots_learnable.yml --out benchmarks/results/archive/robots_learnable --metrics return_mean x_velocity_mean --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/critic_ablation.yml --out benchmarks/results/critic_ablation --metrics return_mean explained_variance --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/archive/peers_mujoco --metrics eval_return_mean --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/peers_mujoco.yml --out benchmarks/results/archive/peers_mujoco --metrics eval_return_mean --x wall_s --suffix _wall
+	$(BIN)/sb3-gae sweep report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --metrics eval_return_mean --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --metrics eval_return_mean --x wall_s --suffix _wall
+	$(BIN)/sb3-gae sweep report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --metrics eval_return_mean --x timesteps
+	$(BIN)/sb3-gae sweep report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --metrics eval_return_mean --x wall_s --suffix _wall

@@ -24,9 +24,9 @@ from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from sweep_grid import cells, finished, load_grid, warn_stale
-from sweep_report import label_order, load_results
+from sb3_gae.sweeps.grid import cells, load_grid, warn_stale
+from sb3_gae.sweeps.report import label_order
+from sb3_gae.sweeps.results import finished, load_results
 
 # issue 13: deterministic episodes of ≥ 800 of 1000 steps at a mean forward speed ≥ this (m/s)
 TARGETS: dict[str, tuple[float, float]] = {"GaeHumanoid-v0": (800.0, 1.0), "GaeTARS-v0": (800.0, 0.8)}

@@ -10,7 +10,7 @@ results folder ``benchmarks/results/gait/<env id>/`` (``curve.jsonl``, ``model.z
 
 - ``curves.png``: return, episode length and forward speed (the ``x_velocity`` info) of the training
   episodes per iteration, against steps (top row) and wall time (bottom row), drawn with
-  ``sweep_report.curves`` (the sweeps' plotting path);
+  ``sb3_gae.sweeps.report.curves`` (the sweeps' plotting path);
 - ``eval.json``: ``--episodes`` deterministic episodes (observations normalized with the run's statistics,
   frozen): length, return, mean forward speed and gait statistics of each, and their means (``--eval-only``:
   this file alone);
@@ -38,10 +38,10 @@ import gae_envs  # noqa: F401  (registers the robots)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from render_previews import load_policy
-from sweep_report import METRIC_LABELS, curves
 
 from sb3_gae import plots
 from sb3_gae.runs import saved_env_kwargs, saved_hyperparams
+from sb3_gae.sweeps.report import METRIC_LABELS, curves
 
 PANELS = [("return_mean", "return"), ("length_mean", "episode length"), ("x_velocity_mean", METRIC_LABELS["x_velocity_mean"])]
 

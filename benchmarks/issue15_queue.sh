@@ -19,9 +19,9 @@ ABLATION=${ABLATION:-1}    # 0: skip the ablation (a smoke test of the searches:
 if [ "$ABLATION" = 1 ]; then
   grid=benchmarks/grids/mujoco_ablation.yml
   out=benchmarks/results/mujoco_ablation
-  $PY benchmarks/sweep.py run $grid --out $out --workers 2 || exit $?
-  $PY benchmarks/sweep.py report $grid --out $out --metrics eval_return_mean --x timesteps
-  $PY benchmarks/sweep.py report $grid --out $out --metrics eval_return_mean --x wall_s --suffix _wall >/dev/null
+  $PY -m sb3_gae sweep run $grid --out $out --workers 2 || exit $?
+  $PY -m sb3_gae sweep report $grid --out $out --metrics eval_return_mean --x timesteps
+  $PY -m sb3_gae sweep report $grid --out $out --metrics eval_return_mean --x wall_s --suffix _wall >/dev/null
 fi
 
 # Three trials queued first in each study (benchmarks/tuning.py enqueue; a rerun queues nothing new):

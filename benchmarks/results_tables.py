@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,11 +15,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sb3_gae.sweeps.report import label_order, run_scores
+from sb3_gae.sweeps.results import results_from_csv
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
 GRIDS = ROOT / "benchmarks" / "grids"
-sys.path.insert(0, str(ROOT / "benchmarks"))
-import sweep_report  # noqa: E402  (benchmarks/ is not a package)
 
 
 @dataclass
@@ -118,20 +118,20 @@ def grid(name: str) -> dict[str, Any]:
 
 
 def summary(folder: Path) -> dict[tuple[str, str], dict[str, Any]]:
-    """(env, label) -> the row of ``sweep.py report``'s ``summary.json``."""
+    """(env, label) -> the row of ``sb3-gae sweep report``'s ``summary.json``."""
     return {(row["env"], row["label"]): row for row in read_json(folder / "summary.json")}
 
 
 def runs(folder: Path) -> list[dict[str, Any]]:
-    """Every committed run of a sweep, from its ``curves.csv`` (what ``sweep.py report`` reads without ``runs/``)."""
-    return sweep_report.results_from_csv(folder / "curves.csv")
+    """Every committed run of a sweep, from its ``curves.csv`` (what ``sb3-gae sweep report`` reads without ``runs/``)."""
+    return results_from_csv(folder / "curves.csv")
 
 
 def per_seed(folder: Path, key: str) -> dict[tuple[str, str], dict[int, tuple[float, float]]]:
-    """(env, label) -> seed -> (final, area under the curve) of ``key``, as ``sweep.py report`` defines them."""
+    """(env, label) -> seed -> (final, area under the curve) of ``key``, as ``sb3-gae sweep report`` defines them."""
     out: dict[tuple[str, str], dict[int, tuple[float, float]]] = {}
     for run in runs(folder):
-        scores = sweep_report.run_scores(run, key=key)
+        scores = run_scores(run, key=key)
         if scores is not None:
             out.setdefault((run["env"], run["label"]), {})[int(run["seed"])] = scores
     return out
@@ -154,15 +154,13 @@ def paired(a: dict[int, float], b: dict[int, float]) -> tuple[float, float, int,
 
 
 def report_commands(folder: Path) -> list[str]:
-    """The Makefile's ``bench-report`` lines for this folder (``$(BIN)/python`` as ``python``), or the default."""
+    """The Makefile's ``bench-report`` lines for this folder (``$(BIN)/sb3-gae`` as ``sb3-gae``), or the default."""
     name, out = folder.name, rel(folder)
-    lines = [f"python benchmarks/sweep.py run benchmarks/grids/{name}.yml --out {out} --workers 2"]
+    lines = [f"sb3-gae sweep run benchmarks/grids/{name}.yml --out {out} --workers 2"]
     makefile = (ROOT / "Makefile").read_text(encoding="utf-8")
-    found = re.findall(
-        rf"^\t\$\(BIN\)/python (benchmarks/sweep\.py report \S+ --out {re.escape(out)}(?: .*)?)$", makefile, re.M
-    )
-    default = f"python benchmarks/sweep.py report benchmarks/grids/{name}.yml --out {out}"
-    return lines + ([f"python {line}" for line in found] or [default])
+    found = re.findall(rf"^\t\$\(BIN\)/(sb3-gae sweep report \S+ --out {re.escape(out)}(?: .*)?)$", makefile, re.M)
+    default = f"sb3-gae sweep report benchmarks/grids/{name}.yml --out {out}"
+    return lines + (found or [default])
 
 
 def provenance(folder: Path) -> list[str]:
@@ -198,7 +196,7 @@ def reproduce(path: Path) -> str:
 
 def sweep_table(rows: dict[tuple[str, str], dict[str, Any]], digits: int) -> list[str]:
     """``summary.json`` as a table: seeds, final (mean ± s.e.), area under the curve (mean ± s.e.), wall s."""
-    order = sorted(rows, key=lambda key: (key[0], *sweep_report.label_order(key[1])))
+    order = sorted(rows, key=lambda key: (key[0], *label_order(key[1])))
     body = [
         [
             env,

@@ -14,6 +14,8 @@ import sys
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
+from sb3_gae.sweeps import main as sweep
+
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
     from stable_baselines3.common.vec_env import VecEnv
@@ -32,6 +34,7 @@ commands:
   record-video   record a trained agent to MP4 (headless: MUJOCO_GL=egl)
   plot           learning curves of run folders to a PNG
   gradient-diagnostics  bias and variance of the policy gradient against λ and γ (docs/diagnostics.md)
+  sweep          run|report GRID: a resumable grid of training runs, and its tables and plots
 
 `sb3-gae COMMAND --help` lists a command's options. Guide: docs/zoo.md.
 """
@@ -581,6 +584,7 @@ COMMANDS: dict[str, Callable[[Sequence[str]], int]] = {
     "record-video": record_video,
     "plot": plot,
     "gradient-diagnostics": gradient_diagnostics,
+    "sweep": sweep,
 }
 
 

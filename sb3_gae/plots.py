@@ -8,7 +8,7 @@ The one plotting module: every figure of the package and of ``benchmarks/`` is d
 - :func:`save`: the image file, its folder created.
 
 Users of it: ``sb3-gae plot`` (:func:`sb3_gae.runs.plot_runs`), the gradient diagnostics
-(:mod:`sb3_gae.diagnostics.report`), the sweep report (``benchmarks/sweep_report.py``) and the diagnostics
+(:mod:`sb3_gae.diagnostics.report`), the sweep report (:mod:`sb3_gae.sweeps.report`) and the diagnostics
 benchmark (``benchmarks/gradient_diagnostics.py``).
 """
 

@@ -18,8 +18,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-SWEEP = str(ROOT / "benchmarks" / "sweep.py")
-sys.path.insert(0, str(ROOT / "benchmarks"))
+#: the sweep command, ``sb3-gae sweep``, as a subprocess of this interpreter
+SWEEP = [sys.executable, "-m", "sb3_gae", "sweep"]
+#: the committed grid files
+GRIDS = ROOT / "benchmarks" / "grids"
 
 
 def write_grid(path: Path, steps: int = 512, seeds: int = 2, lambdas=(0.0, 1.0), extra: str = "", params: str = "") -> Path:
@@ -35,7 +37,7 @@ def write_grid(path: Path, steps: int = 512, seeds: int = 2, lambdas=(0.0, 1.0),
 
 
 def sweep_args(grid: Path, out: Path, *extra: str) -> list[str]:
-    return [sys.executable, SWEEP, "run", str(grid), "--out", str(out), *extra]
+    return [*SWEEP, "run", str(grid), "--out", str(out), *extra]
 
 
 def start(args: list[str], log: Path) -> subprocess.Popen:

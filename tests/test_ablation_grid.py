@@ -17,22 +17,28 @@ from stable_baselines3.common.env_util import make_vec_env
 
 from sb3_gae import GAETRPO, LambdaReturnRolloutBuffer
 from sb3_gae.gae_trpo.gae_trpo import PAPER_POLICY_KWARGS
+from sb3_gae.sweeps.grid import cells, load_grid, zoo_entry
+from sb3_gae.sweeps.report import _baseline_lines, baseline_differences, paired_differences, summarise
 from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
 
-# isort: off
-from sweep_helpers import SWEEP  # puts benchmarks/ on sys.path
-from sweep_grid import cells, load_grid, zoo_entry
-from sweep_report import _baseline_lines, baseline_differences, paired_differences, summarise
-
-# isort: on
-
-GRIDS = os.path.join(os.path.dirname(SWEEP), "grids")
+ROOT = Path(__file__).resolve().parents[1]
+GRIDS = os.path.join(ROOT, "benchmarks", "grids")
 ENVS = ["Hopper-v5", "Walker2d-v5"]
 BASE = "base: TRPO settings"
 ADAM_KEYS = {"n_critic_updates", "batch_size", "learning_rate"}  # sb3-contrib TRPO's critic
 # arguments shared by TRPO and GAETRPO that do not configure training (or are compared otherwise)
-NOT_COMPARED = {"policy", "env", "policy_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs", "seed", "device",
-                "verbose", "tensorboard_log", "_init_setup_model"}  # fmt: skip
+NOT_COMPARED = {
+    "policy",
+    "env",
+    "policy_kwargs",
+    "rollout_buffer_class",
+    "rollout_buffer_kwargs",
+    "seed",
+    "device",
+    "verbose",
+    "tensorboard_log",
+    "_init_setup_model",
+}
 
 
 def grid():
@@ -152,11 +158,20 @@ def test_base_targets_are_trpos_lambda_returns():
     last_values, dones = rng.normal(size=n_envs).astype(np.float32), np.array([0.0, 1.0], dtype=np.float32)
     buffers = []
     for cls, extra in ((RolloutBuffer, {}), (LambdaReturnRolloutBuffer, {"vf_lambda": base["vf_lambda"]})):
-        buffer = cls(n_steps, spaces.Box(-1, 1, (1,)), spaces.Box(-1, 1, (1,)), "cpu", gae_lambda=base["gae_lambda"],
-                     gamma=base["gamma"], n_envs=n_envs, **extra)  # fmt: skip
+        buffer = cls(
+            n_steps,
+            spaces.Box(-1, 1, (1,)),
+            spaces.Box(-1, 1, (1,)),
+            "cpu",
+            gae_lambda=base["gae_lambda"],
+            gamma=base["gamma"],
+            n_envs=n_envs,
+            **extra,
+        )
         for t in range(n_steps):
-            buffer.add(np.zeros((n_envs, 1)), np.zeros((n_envs, 1)), rewards[t], starts[t], th.as_tensor(values[t]),
-                       th.zeros(n_envs))  # fmt: skip
+            buffer.add(
+                np.zeros((n_envs, 1)), np.zeros((n_envs, 1)), rewards[t], starts[t], th.as_tensor(values[t]), th.zeros(n_envs)
+            )
         buffer.compute_returns_and_advantage(th.as_tensor(last_values), dones)
         buffers.append(buffer)
     np.testing.assert_allclose(buffers[1].returns, buffers[0].returns, rtol=1e-6, atol=1e-6)
@@ -169,7 +184,9 @@ CHANGES = {
     "critic: trust region eps=0.05": ({"vf_optimizer": "trust_region", "vf_target_kl": 0.05}, ADAM_KEYS),
     "critic: trust region eps=0.2": ({"vf_optimizer": "trust_region", "vf_target_kl": 0.2}, ADAM_KEYS),
     "critic: trust region eps=0.05, 5 steps": (
-        {"vf_optimizer": "trust_region", "vf_target_kl": 0.05, "vf_steps": 5}, ADAM_KEYS),
+        {"vf_optimizer": "trust_region", "vf_target_kl": 0.05, "vf_steps": 5},
+        ADAM_KEYS,
+    ),
     "gae_lambda=0.98": ({"gae_lambda": 0.98}, set()),
     "vf_lambda=1.0": ({"vf_lambda": 1.0}, set()),
     "net 50x50": ({"policy_kwargs.net_arch.pi": [50, 50], "policy_kwargs.net_arch.vf": [50, 50]}, set()),
@@ -178,7 +195,7 @@ CHANGES = {
     "cg_max_steps=15": ({"cg_max_steps": 15}, set()),
     "target_kl=0.01 (summed KL)": ({"target_kl": 0.01}, set()),
     "cg_damping=0.1 (summed KL)": ({"cg_damping": 0.1}, set()),
-}  # fmt: skip
+}
 
 
 @pytest.mark.parametrize("env", ENVS)
@@ -199,7 +216,7 @@ def ablated_entry(env: str) -> dict:
     same in every seed's), not today's zoo file: issue 15 changed the -v5 entries after the ablation."""
     import json
 
-    runs = Path(SWEEP).parent / "results" / "mujoco_ablation" / "runs"
+    runs = ROOT / "benchmarks" / "results" / "mujoco_ablation" / "runs"
     records = [json.loads(f.read_text()) for f in sorted(runs.glob(f"{env}__GAETRPO_zoo___seed*.json"))]
     entries = [r["zoo_entry"] for r in records if "zoo_entry" in r]  # the first records predate the key
     assert len(entries) >= 2 and all(e == entries[0] for e in entries)
@@ -236,8 +253,16 @@ def test_every_cell_builds_its_model_through_sb3_gae_train(tmp_path):
         conf = tmp_path / f"{cell.cell_id}.yml"
         conf.write_text(yaml.safe_dump({cell.env: zoo_entry(cell)}))
         algo = cell.algo.removeprefix("zoo:")
-        manager = ResumableExperimentManager(argparse.Namespace(), algo, cell.env, str(tmp_path / cell.cell_id),
-                                             eval_freq=-1, config=str(conf), verbose=0, seed=0)  # fmt: skip
+        manager = ResumableExperimentManager(
+            argparse.Namespace(),
+            algo,
+            cell.env,
+            str(tmp_path / cell.cell_id),
+            eval_freq=-1,
+            config=str(conf),
+            verbose=0,
+            seed=0,
+        )
         model, _ = manager.setup_experiment()
         try:
             assert type(model) is (TRPO if algo == "trpo" else GAETRPO)
@@ -254,8 +279,16 @@ def test_every_cell_builds_its_model_through_sb3_gae_train(tmp_path):
 
 
 def _row(env, label, final, final_se, auc, auc_se, wall):
-    return {"env": env, "label": label, "seeds": 3, "final_return_mean": final, "final_return_se": final_se,
-            "auc_mean": auc, "auc_se": auc_se, "wall_s_mean": wall}  # fmt: skip
+    return {
+        "env": env,
+        "label": label,
+        "seeds": 3,
+        "final_return_mean": final,
+        "final_return_se": final_se,
+        "auc_mean": auc,
+        "auc_se": auc_se,
+        "wall_s_mean": wall,
+    }
 
 
 def test_baseline_differences_sorted_most_costly_first():
@@ -275,8 +308,13 @@ def test_baseline_differences_sorted_most_costly_first():
 
 def _run(env, label, seed, finals):
     """A result whose curve is 10 rows: 9 of value 0, then ``finals`` (its last 10 %: the final value)."""
-    return {"env": env, "label": label, "seed": seed, "wall_s": 1.0,
-            "curve": [{"eval_return_mean": 0.0}] * 9 + [{"eval_return_mean": finals}]}  # fmt: skip
+    return {
+        "env": env,
+        "label": label,
+        "seed": seed,
+        "wall_s": 1.0,
+        "curve": [{"eval_return_mean": 0.0}] * 9 + [{"eval_return_mean": finals}],
+    }
 
 
 def test_paired_differences_by_seed():

@@ -78,10 +78,8 @@ def test_save_load_round_trip_reproduces_predictions(tmp_path, activation):
 @pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")  # TRPO's batch 128 > 64 steps
 def test_zoo_entry_from_a_sweep_grid_names_the_activation(tmp_path, algo, cls):
     """A grid's data-only value reaches the model through the generated zoo YAML (sb3-gae train's manager)."""
-    import sweep_helpers  # noqa: F401  (puts benchmarks/ on sys.path)
-    from sweep_grid import Cell, zoo_entry
-
     from sb3_gae.checkpoints import ResumableExperimentManager
+    from sb3_gae.sweeps.grid import Cell, zoo_entry
     from sb3_gae.zoo import register
 
     register()

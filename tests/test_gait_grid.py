@@ -5,13 +5,17 @@ from __future__ import annotations
 import itertools
 import json
 import subprocess
+import sys
 
 import numpy as np
 import pytest
-from sweep_helpers import sweep_args  # puts benchmarks/ on sys.path
+from sweep_helpers import ROOT, sweep_args
 
-from sweep_grid import cells, load_grid, write_result  # isort: skip
-import gait_grid  # isort: skip
+from sb3_gae.sweeps.grid import cells, load_grid
+from sb3_gae.sweeps.results import write_result
+
+sys.path.insert(0, str(ROOT / "benchmarks"))  # the benchmark scripts are not a package
+import gait_grid
 
 GRID = """name: gaits
 envs: [GaeTARS-v0]
@@ -121,8 +125,8 @@ def test_python_line_grid_ends_at_the_recipe():
     from pathlib import Path
 
     import yaml
-    from sweep_grid import zoo_entry
 
+    from sb3_gae.sweeps.grid import zoo_entry
     from sb3_gae.zoo import hyperparams_dir
 
     grid = load_grid(Path(__file__).resolve().parents[1] / "benchmarks" / "grids" / "python_line_gait.yml")

@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
-from sweep_helpers import ROOT  # noqa: F401  (puts benchmarks/ on sys.path)
+from sweep_helpers import ROOT
 
 import gae_envs  # noqa: F401
 
-from gait_report import gait_stats  # isort: skip
+sys.path.insert(0, str(ROOT / "benchmarks"))  # the benchmark scripts are not a package
+from gait_report import gait_stats
 
 
 def test_gait_stats_known_answers():

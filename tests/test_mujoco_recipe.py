@@ -5,19 +5,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import pytest
 import torch as th
 import yaml
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-from sweep_grid import cells, load_grid, zoo_entry
 from test_ablation_grid import action_dims
 from test_ablation_grid import zoo as entry
 
 from sb3_gae import GAETRPO
+from sb3_gae.sweeps.grid import cells, load_grid, zoo_entry
 from sb3_gae.zoo import hyperparams_dir
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -2,7 +2,7 @@
 The results page (``docs/results.md``) and the README's results table are what ``benchmarks/results_page.py``
 (``make results``) makes from the committed result files, byte for byte: a number can change only with its file,
 and prose around it can change freely. The checks the generator's verdicts rest on are tested here on made-up
-numbers, and each sweep's ``summary.json`` is checked to be what ``sweep.py report`` computes from its committed
+numbers, and each sweep's ``summary.json`` is checked to be what ``sb3-gae sweep report`` computes from its committed
 ``curves.csv``.
 """
 
@@ -15,13 +15,14 @@ from pathlib import Path
 import pytest
 import yaml
 
+from sb3_gae.sweeps.grid import cells
+from sb3_gae.sweeps.report import summarise
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import results_learning  # noqa: E402  (benchmarks/ is not a package)
 import results_page  # noqa: E402
 import results_tables  # noqa: E402
-import sweep_grid  # noqa: E402
-import sweep_report  # noqa: E402
 
 RESULTS = ROOT / "benchmarks" / "results"
 SWEEPS = sorted(path.parent for path in RESULTS.glob("**/summary.json") if (path.parent / "curves.csv").exists())
@@ -61,10 +62,10 @@ def test_every_study_names_files_that_exist_and_a_command():
 
 @pytest.mark.parametrize("folder", SWEEPS, ids=lambda p: p.relative_to(RESULTS).as_posix())
 def test_summary_is_the_report_of_the_committed_curves(folder):
-    """``summary.json`` is what ``sweep.py report`` computes from the committed ``curves.csv`` (no training)."""
+    """``summary.json`` is what ``sb3-gae sweep report`` computes from the committed ``curves.csv`` (no training)."""
     grid = yaml.safe_load((ROOT / "benchmarks" / "grids" / f"{folder.name}.yml").read_text(encoding="utf-8"))
     metric = grid.get("summary_metric", "return_mean")
-    again = {(r["env"], r["label"]): r for r in sweep_report.summarise(results_tables.runs(folder), key=metric)}
+    again = {(r["env"], r["label"]): r for r in summarise(results_tables.runs(folder), key=metric)}
     committed = results_tables.summary(folder)
     assert again.keys() == committed.keys()
     for key, row in committed.items():
@@ -79,7 +80,7 @@ def test_summary_is_the_report_of_the_committed_curves(folder):
 
 def test_the_tuned_comparison_runs_on_seeds_neither_tuning_nor_ablation_used():
     settings = results_tables.grid("peers_mujoco_tuned")
-    used = {cell.seed for name in ("peers_mujoco", "mujoco_ablation") for cell in sweep_grid.cells(results_tables.grid(name))}
+    used = {cell.seed for name in ("peers_mujoco", "mujoco_ablation") for cell in cells(results_tables.grid(name))}
     assert settings["n_timesteps"] == 1_000_000 and len(settings["seeds"]) == 5 and not used & set(settings["seeds"])
 
 

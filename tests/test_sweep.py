@@ -7,19 +7,19 @@ import os
 import subprocess
 import sys
 import time
+import zipfile
 from dataclasses import replace
 
 import mujoco
 import numpy
 import pytest
 import yaml
+from sweep_helpers import GRIDS, SWEEP, results, run, started, sweep_args, write_grid
 
-# isort: off
-from sweep_helpers import SWEEP, results, run, started, sweep_args, write_grid  # puts benchmarks/ on sys.path
-from sweep_grid import cells, load_grid, train_command, write_result, zoo_entry
-from sweep_store import CellStore, pid_alive
-
-# isort: on
+from sb3_gae.sweeps.cell import train_command
+from sb3_gae.sweeps.grid import cells, load_grid, zoo_entry
+from sb3_gae.sweeps.results import write_result
+from sb3_gae.sweeps.store import CellStore, pid_alive
 
 
 def test_cell_id_hashes_the_whole_definition(tmp_path):
@@ -54,8 +54,16 @@ def test_cell_id_hashes_the_whole_definition(tmp_path):
 )
 def test_grid_is_data_only(tmp_path, params, match):
     path = tmp_path / "g.yml"
-    path.write_text(yaml.safe_dump({"name": "x", "envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
-        {"label": "a", "algo": "gae_trpo", "params": params}]}))  # fmt: skip
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "name": "x",
+                "envs": ["CartPole-v1"],
+                "n_timesteps": 64,
+                "variants": [{"label": "a", "algo": "gae_trpo", "params": params}],
+            }
+        )
+    )
     with pytest.raises(ValueError, match=match):
         load_grid(path)
 
@@ -81,8 +89,15 @@ def test_zoo_variant_starts_from_the_zoo_entry(tmp_path):
     from sb3_gae.zoo import hyperparams_file, load_hyperparams_file
 
     path = tmp_path / "g.yml"
-    path.write_text(yaml.safe_dump({"envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
-        {"label": "z", "algo": "zoo:gae_trpo", "params": {"gae_lambda": 0.5}}]}))  # fmt: skip
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "envs": ["CartPole-v1"],
+                "n_timesteps": 64,
+                "variants": [{"label": "z", "algo": "zoo:gae_trpo", "params": {"gae_lambda": 0.5}}],
+            }
+        )
+    )
     (cell,) = cells(load_grid(path))
     ours = load_hyperparams_file(hyperparams_file("gae_trpo"))["CartPole-v1"]
     assert zoo_entry(cell) == {**ours, "n_timesteps": 64, "gae_lambda": 0.5}
@@ -90,15 +105,22 @@ def test_zoo_variant_starts_from_the_zoo_entry(tmp_path):
 
 def zoo_grid(tmp_path):
     path = tmp_path / "g.yml"
-    path.write_text(yaml.safe_dump({"envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
-        {"label": "z", "algo": "zoo:gae_trpo", "params": {"gae_lambda": 0.5}}]}))  # fmt: skip
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "envs": ["CartPole-v1"],
+                "n_timesteps": 64,
+                "variants": [{"label": "z", "algo": "zoo:gae_trpo", "params": {"gae_lambda": 0.5}}],
+            }
+        )
+    )
     return load_grid(path)
 
 
 def test_a_checkpoint_of_another_zoo_entry_is_not_resumed(tmp_path):
     """A zoo:<algo> cell's id does not hash the zoo file: when the entry changed after the cell's checkpoint was
     made, resuming would mix two configurations in one run, so the cell fails and says which keys changed."""
-    from sweep_grid import CellFailed
+    from sb3_gae.sweeps.cell import CellFailed
 
     grid = zoo_grid(tmp_path)
     (cell,) = cells(grid)
@@ -107,8 +129,10 @@ def test_a_checkpoint_of_another_zoo_entry_is_not_resumed(tmp_path):
     entry = yaml.safe_load((folder / "conf.yml").read_text())[cell.env]
     checkpoint = folder / "gae_trpo" / "CartPole-v1_1" / "rl_model_64_steps.zip"
     checkpoint.parent.mkdir(parents=True)
-    checkpoint.write_bytes(b"")
-    checkpoint.with_suffix(".json").write_text("{}")  # a complete checkpoint: the model and its record
+    with zipfile.ZipFile(checkpoint, "w") as archive:  # a checkpoint that reads back whole: the model...
+        archive.writestr("data", "{}")
+        archive.writestr("policy.pth", b"")
+    checkpoint.with_suffix(".json").write_text('{"wall_s": 1.0}')  # ...and its record
     train_command(cell, grid, folder)  # same entry: resumes
     (folder / "conf.yml").write_text(yaml.safe_dump({cell.env: {**entry, "n_steps": 7, "old_key": 1}}))
     with pytest.raises(CellFailed, match=r"another zoo entry for CartPole-v1 \(changed: n_steps, old_key\)"):
@@ -119,14 +143,21 @@ def test_a_checkpoint_of_another_zoo_entry_is_not_resumed(tmp_path):
 
 
 def test_results_of_another_zoo_entry_are_named(tmp_path, capsys):
-    from sweep_grid import stale_results
-    from sweep_report import report
+    from sb3_gae.sweeps.grid import stale_results
+    from sb3_gae.sweeps.report import report
 
     grid = zoo_grid(tmp_path)
     (cell,) = cells(grid)
     curve = [{"iteration": 1, "timesteps": 64, "wall_s": 1.0, "return_mean": 10.0}]
-    record = {"cell_id": cell.cell_id, "definition": cell.definition, "env": cell.env, "label": cell.label,
-              "seed": cell.seed, "wall_s": 1.0, "curve": curve}  # fmt: skip
+    record = {
+        "cell_id": cell.cell_id,
+        "definition": cell.definition,
+        "env": cell.env,
+        "label": cell.label,
+        "seed": cell.seed,
+        "wall_s": 1.0,
+        "curve": curve,
+    }
     assert stale_results(grid, [record]) == {}  # recorded without an entry (before the key existed): not judged
     assert stale_results(grid, [{**record, "zoo_entry": zoo_entry(cell)}]) == {}
     old = {**zoo_entry(cell), "gamma": 0.5}
@@ -141,6 +172,28 @@ def test_results_are_written_once(tmp_path):
     assert not write_result(tmp_path, {"cell_id": "c", "curve": [2]})  # a duplicate never overwrites
     assert json.loads((tmp_path / "runs" / "c.json").read_text())["curve"] == [1]
     assert os.listdir(tmp_path / "runs") == ["c.json"]  # no temporary file left
+
+
+def test_long_curves_are_thinned_when_written(tmp_path):
+    """A result's curve keeps at most 2000 rows (first and last kept, evenly spaced between, the run's own count
+    recorded); a shorter one is written whole, and both read back, as do results written before the rule."""
+    from sb3_gae.sweeps.results import MAX_CURVE_POINTS, load_results
+
+    assert MAX_CURVE_POINTS == 2000
+    long = [{"iteration": i + 1, "timesteps": 64 * (i + 1)} for i in range(5001)]
+    assert write_result(tmp_path, {"cell_id": "long", "curve": long})
+    assert write_result(tmp_path, {"cell_id": "short", "curve": long[:2000]})
+    (tmp_path / "runs" / "old.json").write_text(json.dumps({"cell_id": "old", "curve": long}))  # before the rule
+    found = {r["cell_id"]: r for r in load_results(tmp_path)}
+    kept = found["long"]["curve"]
+    assert len(kept) == 2000 and found["long"]["curve_rows"] == 5001
+    assert kept[0] == long[0] and kept[-1] == long[-1]
+    steps = [row["timesteps"] for row in kept]
+    assert steps == sorted(set(steps))  # in order, none twice
+    gaps = set(numpy.diff(steps).tolist())
+    assert gaps <= {128, 192}  # evenly spaced: 5000 / 1999 iterations apart
+    assert found["short"]["curve"] == long[:2000] and "curve_rows" not in found["short"]
+    assert len(found["old"]["curve"]) == 5001
 
 
 def test_claims_are_exclusive_and_stale_ones_detected(tmp_path):
@@ -166,8 +219,9 @@ def test_claims_are_exclusive_and_stale_ones_detected(tmp_path):
 @pytest.mark.parametrize("algo", ["gae_trpo_typo", "zoo:not_an_algo"])
 def test_grid_algo_from_the_registry(tmp_path, algo):
     path = tmp_path / "g.yml"
-    path.write_text(yaml.safe_dump({"name": "x", "envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [
-        {"label": "a", "algo": algo}]}))  # fmt: skip
+    path.write_text(
+        yaml.safe_dump({"name": "x", "envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [{"label": "a", "algo": algo}]})
+    )
     with pytest.raises(ValueError, match=r"variants\[0\]\.algo: unknown algorithm .*'gae_trpo'"):
         load_grid(path)
     path.write_text(path.read_text().replace(algo, "random"))  # the baseline, the one name outside the registry
@@ -196,7 +250,7 @@ def test_results_per_run_and_report(tmp_path):
         # the physics and numerics a cell ran on are part of its record
         assert r["versions"]["mujoco"] == mujoco.__version__ and r["versions"]["numpy"] == numpy.__version__
     assert {(r["label"], r["seed"]) for r in found} == {(f"lambda={lam}", s) for lam in (0, 1) for s in (0, 1)}
-    rep = run([sys.executable, SWEEP, "report", str(grid), "--out", str(out)])
+    rep = run([*SWEEP, "report", str(grid), "--out", str(out)])
     assert rep.returncode == 0, rep.stderr
     summary = json.loads((out / "summary.json").read_text())
     assert {row["label"] for row in summary} == {"lambda=0", "lambda=1"}
@@ -214,7 +268,7 @@ def test_incomplete_sweep_says_k_of_n(tmp_path):
     grid, out = write_grid(tmp_path / "grid.yml", steps=128, seeds=1, lambdas=(1.0,)), tmp_path / "out"
     assert run(sweep_args(grid, out)).returncode == 0
     write_grid(grid, steps=128, seeds=2, lambdas=(1.0,))
-    rep = run([sys.executable, SWEEP, "report", str(grid), "--out", str(out)])
+    rep = run([*SWEEP, "report", str(grid), "--out", str(out)])
     assert rep.returncode == 0 and "1/2 done" in rep.stdout
 
 
@@ -283,24 +337,23 @@ def test_sigterm_landing_in_a_library_cleanup_still_says_k_of_n(tmp_path, monkey
     the KeyboardInterrupt: the sweep must still report k/N and exit 130 (seen once in CI-like runs)."""
     import signal
 
-    import sweep
+    from sb3_gae.sweeps import cli, runner
 
-    def interrupted_work(*_args, **_kwargs):
+    def interrupted_work(*args, **_kwargs):
+        stop = args[-1]  # the sweep's Stop, whose handler SIGTERM runs
         try:
-            sweep._terminate(signal.SIGTERM, None)
+            stop.handler(signal.SIGTERM, None)
         except KeyboardInterrupt:
             raise FileNotFoundError("lock file already gone") from None
 
-    monkeypatch.setattr(sweep, "_stopped_by", None)
-    monkeypatch.setattr(sweep, "run_local", interrupted_work)
+    monkeypatch.setattr(runner, "run_local", interrupted_work)
     grid = write_grid(tmp_path / "grid.yml", steps=256)
-    assert sweep.main(["run", str(grid), "--out", str(tmp_path / "out")]) == 130
+    assert cli.main(["run", str(grid), "--out", str(tmp_path / "out")]) == 130
     assert "interrupted: 0/4 done" in capsys.readouterr().out
     # without a stop signal the same error is a real one and propagates
-    monkeypatch.setattr(sweep, "run_local", lambda *a, **k: (_ for _ in ()).throw(FileNotFoundError("real")))
-    monkeypatch.setattr(sweep, "_stopped_by", None)
+    monkeypatch.setattr(runner, "run_local", lambda *a, **k: (_ for _ in ()).throw(FileNotFoundError("real")))
     with pytest.raises(FileNotFoundError):
-        sweep.main(["run", str(grid), "--out", str(tmp_path / "out2")])
+        cli.main(["run", str(grid), "--out", str(tmp_path / "out2")])
 
 
 # the grids' budgets: the humanoid's is its entry's; TARS's entry has 3.5e7 (for its slowest seed), its λ grid
@@ -312,7 +365,7 @@ GAIT_GRIDS = [("fig4_humanoid_gait.yml", "GaeHumanoid-v0", None), ("fig5_tars_ga
 def test_gait_grids_are_the_zoo_entry_plus_lambda(grid_file, env, budget):
     from sb3_gae.zoo import hyperparams_dir, load_hyperparams_file
 
-    grid = load_grid(os.path.join(os.path.dirname(SWEEP), "grids", grid_file))
+    grid = load_grid(GRIDS / grid_file)
     planned = cells(grid)
     assert sorted((c.seed, c.params["gae_lambda"]) for c in planned) == [
         (seed, lam) for seed in range(3) for lam in (0.0, 0.96, 0.98, 1.0)
@@ -327,19 +380,25 @@ def test_gait_grids_are_the_zoo_entry_plus_lambda(grid_file, env, budget):
 def test_swallowed_sigterm_still_stops_before_the_next_cell(tmp_path, monkeypatch, capsys):
     """A SIGTERM whose KeyboardInterrupt was swallowed (Python ignores exceptions raised in at-fork handlers,
     where the signal can land while a cell's training starts) still stops the sweep before it claims a cell."""
-    import sweep
+    import contextlib
+
+    from sb3_gae.sweeps import cli, runner
+
+    def swallowed(signum, handler):  # keeps pytest's own SIGTERM handler; the sweep's runs at once, its exception
+        with contextlib.suppress(KeyboardInterrupt):  # goes nowhere
+            handler(signum, None)
 
     grid, out = write_grid(tmp_path / "grid.yml", steps=256), tmp_path / "out"
-    monkeypatch.setattr(sweep, "_stopped_by", 15)  # the handler ran, its exception went nowhere
-    monkeypatch.setattr(sweep.signal, "signal", lambda *args: None)  # keep pytest's own SIGTERM handler
-    assert sweep.main(["run", str(grid), "--out", str(out)]) == 130
+    monkeypatch.setattr(runner.signal, "signal", swallowed)
+    assert cli.main(["run", str(grid), "--out", str(out)]) == 130
     assert "interrupted: 0/4 done" in capsys.readouterr().out and not results(out)
     assert not (out / "cells").exists()  # no cell was claimed or started
 
 
 def test_record_keeps_the_entry_the_run_read_when_the_zoo_file_changes_during_it(tmp_path, monkeypatch):
     """A zoo cell's record has the entry of its conf.yml (written as it started), not the zoo file read at its end."""
-    import sweep_grid
+    from sb3_gae.sweeps import cell as sweep_cell
+    from sb3_gae.sweeps import grid as sweep_grid
 
     grid = {"name": "g", "envs": ["CartPole-v1"], "n_timesteps": 64, "variants": [{"label": "z", "algo": "zoo:gae_trpo"}]}
     (cell,) = cells(grid)
@@ -351,9 +410,9 @@ def test_record_keeps_the_entry_the_run_read_when_the_zoo_file_changes_during_it
         monkeypatch.setattr(sweep_grid, "_zoo_base_entry", lambda algo, env: dict(changed))
         return folder
 
-    monkeypatch.setattr(sweep_grid, "run_train", train)
-    monkeypatch.setattr(sweep_grid, "zoo_curve", lambda cell, run_dir: [{"timesteps": 64, "wall_s": 1.0}])
-    result = sweep_grid.run_cell(cell, grid, tmp_path)
+    monkeypatch.setattr(sweep_cell, "run_train", train)
+    monkeypatch.setattr(sweep_cell, "zoo_curve", lambda cell, run_dir: [{"timesteps": 64, "wall_s": 1.0}])
+    result = sweep_cell.run_cell(cell, grid, tmp_path)
     assert result["zoo_entry"] == before and before["gae_lambda"] != 0.5
     assert zoo_entry(cell)["gae_lambda"] == 0.5  # the zoo file as of now differs...
     assert sweep_grid.stale_results(grid, [result]) == {cell.cell_id: ["gae_lambda"]}  # ...and the report says so

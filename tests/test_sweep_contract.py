@@ -1,5 +1,5 @@
 """
-The sweep contract of issue 17, one test per scenario of its table: real sweep processes, killed by their pid
+The sweep contract, one test per scenario: real ``sb3-gae sweep run`` processes, killed by their pid
 with SIGKILL, on a journal file and on a real PostgreSQL server (started here from the Debian package).
 """
 
@@ -72,8 +72,8 @@ def test_worker_killed_while_claiming(tmp_path, storage):
     """The worker that first touched the study killed at once, and a claim left half-written: the others finish."""
     grid, out = write_grid(tmp_path / "grid.yml", steps=256, seeds=1), tmp_path / "out"
     args = sweep_args(grid, out, *storage, "--stale", "3", "--heartbeat", "0.5")
-    from sweep_grid import cells, load_grid
-    from sweep_store import CellStore
+    from sb3_gae.sweeps.grid import cells, load_grid
+    from sb3_gae.sweeps.store import CellStore
 
     ids = sorted(c.cell_id for c in cells(load_grid(grid)))
     store = CellStore(storage[1], storage[3])
@@ -152,7 +152,7 @@ def _sweep_children(pid: int) -> list[int]:
     found = []
     for child in children(pid):
         try:
-            if b"sweep.py" in Path(f"/proc/{child}/cmdline").read_bytes():
+            if b"\0sweep\0run\0" in Path(f"/proc/{child}/cmdline").read_bytes():
                 found.append(child)
         except OSError:
             continue
@@ -204,20 +204,15 @@ def test_sqlite_simultaneous_opens_are_retried(tmp_path):
     import subprocess
     import sys
 
-    from sweep_helpers import ROOT
-
     code = (
-        "import sys, time; sys.path.insert(0, sys.argv[1]); from sweep_store import open_storage\n"
-        "while time.time() < float(sys.argv[3]): pass\n"
-        "open_storage('sqlite:///' + sys.argv[2]); print('opened')\n"
+        "import sys, time; from sb3_gae.sweeps.store import open_storage\n"
+        "while time.time() < float(sys.argv[2]): pass\n"
+        "open_storage('sqlite:///' + sys.argv[1]); print('opened')\n"
     )
     for round_ in range(2):
         at = time.time() + 8  # after every interpreter has started
         db = tmp_path / f"r{round_}.db"
-        procs = [
-            subprocess.Popen([sys.executable, "-c", code, str(ROOT / "benchmarks"), str(db), str(at)], stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-            for _ in range(6)
-        ]  # fmt: skip
+        command = [sys.executable, "-c", code, str(db), str(at)]
+        procs = [subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(6)]
         outputs = [p.communicate(timeout=120) for p in procs]
         assert [p.returncode for p in procs] == [0] * 6, [err[-500:] for _, err in outputs]

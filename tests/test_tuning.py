@@ -34,14 +34,24 @@ def journal(tmp_path: Path) -> Path:
     storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(str(path)))
     study = optuna.create_study(storage=storage, study_name="s", direction="maximize")
     study.set_user_attr("command", "sb3-gae train -optimize ...")
-    values = [(1200.0, params(0.98, 0.02, 10, "paper", "relu")), (3100.0, params(1.0, 0.05, 11, "small", "tanh")),
-              (900.0, params(0.9, 0.003, 9, "paper", "tanh"))]  # fmt: skip
+    values = [
+        (1200.0, params(0.98, 0.02, 10, "paper", "relu")),
+        (3100.0, params(1.0, 0.05, 11, "small", "tanh")),
+        (900.0, params(0.9, 0.003, 9, "paper", "tanh")),
+    ]
     for value, p in values:
         study.add_trial(create_trial(value=value, params=p, distributions=DISTRIBUTIONS))
-    study.add_trial(create_trial(state=TrialState.PRUNED, params=params(0.9, 0.09, 8, "small", "relu"),
-                                 distributions=DISTRIBUTIONS, intermediate_values={0: 10.0, 1: 12.0}))  # fmt: skip
-    study.add_trial(create_trial(state=TrialState.RUNNING, params=params(1.0, 0.01, 12, "paper", "relu"),
-                                 distributions=DISTRIBUTIONS))  # fmt: skip
+    study.add_trial(
+        create_trial(
+            state=TrialState.PRUNED,
+            params=params(0.9, 0.09, 8, "small", "relu"),
+            distributions=DISTRIBUTIONS,
+            intermediate_values={0: 10.0, 1: 12.0},
+        )
+    )
+    study.add_trial(
+        create_trial(state=TrialState.RUNNING, params=params(1.0, 0.01, 12, "paper", "relu"), distributions=DISTRIBUTIONS)
+    )
     return path
 
 
@@ -74,8 +84,16 @@ def test_missing_journal_or_study_is_a_clear_error(journal: Path, tmp_path: Path
     assert "no journal file" in capsys.readouterr().err
 
 
-RECIPE = {"gae_lambda": 0.98, "vf_lambda": 1.0, "target_kl": 0.01, "vf_target_kl": 0.2, "n_steps_pow": 10,
-          "net_arch": "small", "activation_fn": "tanh", "log_std_init": -0.5}  # fmt: skip
+RECIPE = {
+    "gae_lambda": 0.98,
+    "vf_lambda": 1.0,
+    "target_kl": 0.01,
+    "vf_target_kl": 0.2,
+    "n_steps_pow": 10,
+    "net_arch": "small",
+    "activation_fn": "tanh",
+    "log_std_init": -0.5,
+}
 
 
 def test_enqueue_queues_one_trial_that_the_sampler_then_draws(tmp_path: Path, capsys) -> None:
@@ -144,9 +162,34 @@ def test_a_search_trains_the_enqueued_trial_first(tmp_path: Path) -> None:
     journal = tmp_path / "study.log"
     recipe = {**RECIPE, "n_steps_pow": 8, "net_arch": "paper"}
     assert main(["enqueue", str(journal), "--study", "s", "--params", json.dumps(recipe), "--label", "anchor"]) == 0
-    command = [sys.executable, "-m", "sb3_gae", "train", "--env", "CartPole-v1", "-optimize", "--n-trials", "1",
-               "--storage", str(journal), "--study-name", "s", "-n", "512", "--n-evaluations", "1",
-               "--eval-episodes", "1", "--sampler", "tpe", "--pruner", "none", "--no-optim-plots", "-f", "logs"]  # fmt: skip
+    command = [
+        sys.executable,
+        "-m",
+        "sb3_gae",
+        "train",
+        "--env",
+        "CartPole-v1",
+        "-optimize",
+        "--n-trials",
+        "1",
+        "--storage",
+        str(journal),
+        "--study-name",
+        "s",
+        "-n",
+        "512",
+        "--n-evaluations",
+        "1",
+        "--eval-episodes",
+        "1",
+        "--sampler",
+        "tpe",
+        "--pruner",
+        "none",
+        "--no-optim-plots",
+        "-f",
+        "logs",
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr[-3000:]

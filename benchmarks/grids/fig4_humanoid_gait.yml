@@ -3,8 +3,8 @@
 # observations, initial log-std −0.5, δ = 0.01, ε = 0.05, γ = 0.99, the paper's 50-50 ReLU nets) with only λ
 # overridden, λ ∈ {0, 0.96, 0.98, 1}, 3 seeds, 1.5e7 steps per run, the entry's budget (12 runs, 1.8e8 steps:
 # a multi-core machine's job, ≈ 25 min per run per core here). Resumable: checkpoints every 500 000 steps.
-#   python benchmarks/sweep.py run benchmarks/grids/fig4_humanoid_gait.yml --out OUT --workers N
-#   python benchmarks/sweep.py report benchmarks/grids/fig4_humanoid_gait.yml --out OUT
+#   sb3-gae sweep run benchmarks/grids/fig4_humanoid_gait.yml --out OUT --workers N
+#   sb3-gae sweep report benchmarks/grids/fig4_humanoid_gait.yml --out OUT
 name: fig4_humanoid_gait
 envs: [GaeHumanoid-v0]
 n_timesteps: 15000000

@@ -6,8 +6,8 @@
 # entry's until seed 2 of its recipe runs was found to need 3.5e7 (benchmarks/results/gait/README.md); by
 # 1.5e7 the λ's have separated, so the grid stays there (0.43 of the TARS entry's budget).
 # Resumable: checkpoints every 500 000 steps.
-#   python benchmarks/sweep.py run benchmarks/grids/fig5_tars_gait.yml --out OUT --workers N
-#   python benchmarks/sweep.py report benchmarks/grids/fig5_tars_gait.yml --out OUT
+#   sb3-gae sweep run benchmarks/grids/fig5_tars_gait.yml --out OUT --workers N
+#   sb3-gae sweep report benchmarks/grids/fig5_tars_gait.yml --out OUT
 #   python benchmarks/gait_grid.py benchmarks/grids/fig5_tars_gait.yml --out OUT
 name: fig5_tars_gait
 envs: [GaeTARS-v0]

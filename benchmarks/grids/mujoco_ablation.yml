@@ -18,8 +18,8 @@
 # - 5 steps: vf_steps = 5 at ε = 0.05, Eq. 26 solved 5 times from where the last step ended (docs/trust_region.md).
 # - log-std: the GAETRPO -v5 entries keep SB3's log-std 0 (the base's); −0.5 is what its paper-robot entries use.
 # 1M steps, 3 seeds; a deterministic evaluation of 5 episodes every 25 000 steps, as peers_mujoco.yml.
-#   python benchmarks/sweep.py run benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --workers 2
-#   python benchmarks/sweep.py report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation \
+#   sb3-gae sweep run benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation --workers 2
+#   sb3-gae sweep report benchmarks/grids/mujoco_ablation.yml --out benchmarks/results/mujoco_ablation \
 #       --metrics eval_return_mean --x timesteps
 # `baseline` adds the report's table of each variant minus the base, most costly first.
 name: mujoco_ablation

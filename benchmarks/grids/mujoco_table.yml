@@ -1,9 +1,9 @@
 # The standard MuJoCo table: Hopper, Walker2d, HalfCheetah, Ant and Humanoid (-v5) at 1M steps, GAETRPO's one
 # recipe against sb3-contrib TRPO and SB3 PPO, each through rl-zoo3's own machinery (`sb3-gae train --algo ...`).
-#   OMP_NUM_THREADS=1 python benchmarks/sweep.py run benchmarks/grids/mujoco_table.yml --out benchmarks/results/mujoco_table --workers 2
-#   python benchmarks/sweep.py report benchmarks/grids/mujoco_table.yml --out benchmarks/results/mujoco_table \
+#   OMP_NUM_THREADS=1 sb3-gae sweep run benchmarks/grids/mujoco_table.yml --out benchmarks/results/mujoco_table --workers 2
+#   sb3-gae sweep report benchmarks/grids/mujoco_table.yml --out benchmarks/results/mujoco_table \
 #       --metrics eval_return_mean --x timesteps
-#   python benchmarks/sweep.py report benchmarks/grids/mujoco_table.yml --out benchmarks/results/mujoco_table \
+#   sb3-gae sweep report benchmarks/grids/mujoco_table.yml --out benchmarks/results/mujoco_table \
 #       --metrics eval_return_mean --x wall_s --suffix _wall
 #
 # Fixed before any of this grid's GAETRPO numbers were seen:

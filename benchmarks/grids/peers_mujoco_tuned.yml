@@ -4,10 +4,10 @@
 # through rl-zoo3's own machinery (`sb3-gae train --algo ...`). 1M steps; 5 seeds that no earlier grid used (the
 # search's trials are unseeded); a deterministic evaluation of 5 episodes every 25 000 steps, as peers_mujoco.yml.
 # Run it only once the tuned entries are in gae_trpo.yml: a cell's id covers its grid definition, not the entry.
-#   python benchmarks/sweep.py run benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --workers 2
-#   python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned \
+#   sb3-gae sweep run benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned --workers 2
+#   sb3-gae sweep report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned \
 #       --metrics eval_return_mean --x timesteps
-#   python benchmarks/sweep.py report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned \
+#   sb3-gae sweep report benchmarks/grids/peers_mujoco_tuned.yml --out benchmarks/results/peers_mujoco_tuned \
 #       --metrics eval_return_mean --x wall_s --suffix _wall
 name: peers_mujoco_tuned
 envs: [Hopper-v5, Walker2d-v5]

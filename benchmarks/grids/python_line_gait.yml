@@ -4,7 +4,7 @@
 # time, each variant keeping the ones before it; the last variant is the recipe itself. 2 seeds x 5e6 steps, where
 # the recipe's gait already shows; then `benchmarks/gait_grid.py` evaluates each final policy on the gait metric
 # (deterministic episodes: length and forward speed; target >= 800 steps at >= 1.0 m/s).
-#   OMP_NUM_THREADS=1 python benchmarks/sweep.py run benchmarks/grids/python_line_gait.yml --out benchmarks/results/python_line_gait --workers 2
+#   OMP_NUM_THREADS=1 sb3-gae sweep run benchmarks/grids/python_line_gait.yml --out benchmarks/results/python_line_gait --workers 2
 #   MUJOCO_GL=egl python benchmarks/gait_grid.py benchmarks/grids/python_line_gait.yml --out benchmarks/results/python_line_gait
 name: python_line_gait
 envs: [GaeHumanoid-v0]

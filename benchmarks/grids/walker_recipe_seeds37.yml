@@ -3,8 +3,8 @@
 # eps=0.2") and the tuned entry at 4242 ± 233 on seeds 3-7 (peers_mujoco_tuned), but the seed sets differ. This
 # grid runs the recipe on seeds 3-7 with peers_mujoco_tuned's protocol: the zoo entry with the three keys the
 # tuning changed set back to the recipe's (2 × 1024 steps, δ = 0.01 × d = 0.06, ε = 0.2; zoo_hyperparams/gae_trpo.yml).
-#   python benchmarks/sweep.py run benchmarks/grids/walker_recipe_seeds37.yml --out benchmarks/results/walker_recipe_seeds37 --workers 2
-#   python benchmarks/sweep.py report benchmarks/grids/walker_recipe_seeds37.yml --out benchmarks/results/walker_recipe_seeds37 \
+#   sb3-gae sweep run benchmarks/grids/walker_recipe_seeds37.yml --out benchmarks/results/walker_recipe_seeds37 --workers 2
+#   sb3-gae sweep report benchmarks/grids/walker_recipe_seeds37.yml --out benchmarks/results/walker_recipe_seeds37 \
 #       --metrics eval_return_mean --x timesteps
 name: walker_recipe_seeds37
 envs: [Walker2d-v5]

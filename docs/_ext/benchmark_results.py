@@ -4,7 +4,7 @@ them, so the benchmarks page shows every result as soon as it is committed and n
 
 - ``:kind: single`` — every ``<name>.txt`` with a ``<name>.json`` beside it that records its ``"command"``
   (``benchmarks/throughput.py`` writes both): the command, then the text output verbatim;
-- ``:kind: sweeps`` — every folder with a ``summary.md`` (``benchmarks/sweep.py report`` writes it, with
+- ``:kind: sweeps`` — every folder with a ``summary.md`` (``sb3-gae sweep report`` writes it, with
   ``curves_<env>.png``): the commands for its grid ``benchmarks/grids/<name>.yml``, the table, the plots.
 
 Works in myst pages; the generated Markdown is rendered in place.
@@ -75,8 +75,8 @@ class BenchmarkResultsDirective(SphinxDirective):
                     grid_path = grid.relative_to(ROOT).as_posix()
                     chunks.append(
                         "```bash\n"
-                        f"python benchmarks/sweep.py run {grid_path} --out {rel_folder} --workers 2\n"
-                        f"python benchmarks/sweep.py report {grid_path} --out {rel_folder}\n```\n"
+                        f"sb3-gae sweep run {grid_path} --out {rel_folder} --workers 2\n"
+                        f"sb3-gae sweep report {grid_path} --out {rel_folder}\n```\n"
                     )
                 summary = folder / "summary.md"
                 self.env.note_dependency(str(summary))

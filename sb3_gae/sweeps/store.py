@@ -10,6 +10,20 @@ state (``running``, ``done``, ``failed`` with the error), the worker's host and 
 An attempt whose worker is gone (a dead pid on this host, or a heartbeat that has not moved for ``stale_s``
 seconds, as seen by the observer's own clock) is stale: the next worker creates attempt ``k + 1`` and continues
 the cell from its last checkpoint. Cells added to the grid have no attempt yet, so they are simply run.
+
+Why these claims are written here rather than taken from Optuna's heartbeat and failed-trial retry
+(``RDBStorage(heartbeat_interval=..., grace_period=..., failed_trial_callback=RetryFailedTrialCallback(...))`` with
+``optuna.storages.fail_stale_trials``), as ``tests/test_sweep_store.py`` shows:
+
+- Optuna's heartbeat exists only for an RDB: its ``JournalStorage`` (Optuna 5.1) is no ``BaseHeartbeat``, and
+  ``fail_stale_trials`` does nothing on it. A sweep on one machine keeps its claims in a journal file
+  (``OUT/.sweep.journal``, where workers can be added with ``--storage journal:...``), so the journal needs a
+  heartbeat of its own anyway, and one mechanism serves both kinds of storage.
+- Optuna fails a trial only once its heartbeat is older than the grace period. A worker on this host that was
+  killed is seen dead at once here (its pid, checked with its start time), so its cell is taken over without
+  waiting.
+- The claims of sweeps already under way are these studies, in their storages: the next ``sb3-gae sweep run``
+  resumes them as they are.
 """
 
 from __future__ import annotations
@@ -101,7 +115,8 @@ class CellStore:
     def __init__(self, url: str, sweep: str, heartbeat_s: float = 10.0, stale_s: float = 120.0) -> None:
         self.storage = open_storage(url)
         self.prefix = f"{sweep}/"
-        self.heartbeat_s, self.stale_s = heartbeat_s, stale_s
+        self.heartbeat_s = heartbeat_s
+        self.stale_s = stale_s
         self._seen: dict[int, tuple[Any, float]] = {}
 
     def latest(self) -> dict[str, Attempt]:
@@ -119,6 +134,8 @@ class CellStore:
 
     def stale(self, attempt: Attempt) -> bool:
         """Whether the attempt's worker is gone: a dead pid on this host, or a heartbeat stopped for ``stale_s``."""
+        # by hand, not optuna.storages.fail_stale_trials: a journal has no Optuna heartbeat, and a dead pid on this
+        # host is seen at once rather than after a grace period (see the module's docstring)
         attrs = attempt.attrs
         if attrs.get("host") == HOST and "pid" in attrs:
             return not pid_alive(int(attrs["pid"]), attrs.get("pid_start"))

@@ -1,4 +1,4 @@
-"""Tables and plots of a sweep from its result files (``OUT/runs/*.json``): no training."""
+"""Tables and plots of a sweep from its result files (``OUT/runs/*.json``, else ``OUT/curves.csv``): no training."""
 
 from __future__ import annotations
 
@@ -10,42 +10,8 @@ from typing import Any
 import numpy as np
 
 from sb3_gae import plots
-
-
-def load_results(out: Path, cell_ids: set[str] | None = None) -> list[dict[str, Any]]:
-    """
-    The result files of ``out``; with ``cell_ids``, only those of the grid's current cells (a result of an older
-    cell definition is left out; results written before cells carried a ``definition`` are all read).
-    """
-    results = [json.loads(p.read_text()) for p in sorted((out / "runs").glob("*.json"))]
-    if not results and (out / "curves.csv").exists():
-        return results_from_csv(out / "curves.csv")
-    if cell_ids is None:
-        return results
-    return [r for r in results if "definition" not in r or r["cell_id"] in cell_ids]
-
-
-def _value(text: str) -> int | float:
-    return int(text) if text.lstrip("-").isdigit() else float(text)
-
-
-def results_from_csv(path: Path) -> list[dict[str, Any]]:
-    """
-    The runs of a ``curves.csv`` written by :func:`write_curves_csv` (what the repository keeps of a finished
-    sweep): one result per (env, label, seed), its wall time that of its last row.
-    """
-    import csv
-
-    runs: dict[tuple[str, str, int], list[dict[str, Any]]] = {}
-    with open(path, newline="") as handle:
-        for row in csv.DictReader(handle):
-            key = (row.pop("env"), row.pop("label"), int(row.pop("seed")))
-            runs.setdefault(key, []).append({k: _value(v) for k, v in row.items() if v != ""})
-    return [
-        {"cell_id": f"{env}__{label}__seed{seed}", "env": env, "label": label, "seed": seed, "curve": curve,
-         "wall_s": float(curve[-1].get("wall_s", float("nan")))}
-        for (env, label, seed), curve in runs.items()
-    ]  # fmt: skip
+from sb3_gae.sweeps.grid import cells, warn_stale
+from sb3_gae.sweeps.results import load_results, write_curves_csv
 
 
 def run_scores(run: dict[str, Any], last_fraction: float = 0.1, key: str = "return_mean") -> tuple[float, float] | None:
@@ -97,7 +63,8 @@ def summarise(results: list[dict[str, Any]], last_fraction: float = 0.1, key: st
         groups.setdefault((r["env"], r["label"]), []).append(r)
     rows = []
     for (env, label), runs in sorted(groups.items()):
-        finals, aucs = [], []
+        finals = []
+        aucs = []
         for r in runs:
             scores = run_scores(r, last_fraction, key)
             if scores is not None:
@@ -169,9 +136,10 @@ def _baseline_lines(
     ]
     for d in diffs:
         p = paired.get((d["env"], d["label"]))
-        pair = "–" if p is None else (
-            f"{p['paired_final_diff']:+.1f} ± {p['paired_final_diff_se']:.1f}; {p['paired_above']} / {p['paired_seeds']}"
-        )  # fmt: skip
+        pair = "–"
+        if p is not None:
+            pair = f"{p['paired_final_diff']:+.1f} ± {p['paired_final_diff_se']:.1f}; "
+            pair += f"{p['paired_above']} / {p['paired_seeds']}"
         lines.append(
             f"| {d['env']} | {d['label']} | {d['seeds']} | {d['final_diff']:+.1f} ± {d['final_diff_se']:.1f} "
             f"| {pair} | {d['auc_diff']:+.1f} ± {d['auc_diff_se']:.1f} | {d['wall_ratio']:.2f} |"
@@ -203,19 +171,6 @@ def curves(
         xs = np.array([np.mean([r["curve"][i][x] for r in runs]) for i in range(length)], dtype=float)
         out[label] = (xs, mean, se)
     return out
-
-
-def write_curves_csv(results: list[dict[str, Any]], path: Path) -> None:
-    """Every per-iteration row of every run, flat: the raw material of every plot."""
-    import csv
-
-    keys = sorted({k for r in results for row in r["curve"] for k in row})
-    with open(path, "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["env", "label", "seed", *keys])
-        for r in sorted(results, key=lambda r: (r["env"], r["label"], r["seed"])):
-            for row in r["curve"]:
-                writer.writerow([r["env"], r["label"], r["seed"], *[row.get(k, "") for k in keys]])
 
 
 def lambda_verdicts(rows: list[dict[str, Any]]) -> list[str]:
@@ -273,8 +228,6 @@ def _styles(labels: list[str]) -> dict[str, tuple[Any, str]]:
 
 
 def report(grid: dict[str, Any], out: Path, metrics: list[str], x: str = "iteration", suffix: str = "") -> int:
-    from sweep_grid import cells, warn_stale
-
     ids = {c.cell_id for c in cells(grid)}
     results = load_results(out, ids)
     if not results:

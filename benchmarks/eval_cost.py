@@ -28,7 +28,7 @@ from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from throughput import zoo_recipe
+from training_rate import zoo_recipe
 
 import gae_envs  # noqa: F401 (registers the robots)
 from sb3_gae import GAETRPO

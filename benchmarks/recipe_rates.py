@@ -8,7 +8,7 @@ The two modes of ``benchmarks/throughput.py`` that time GAETRPO's zoo recipe rep
 - ``--helper-ab K`` (:func:`helper_ab`): the zoo stack with and without the physics helper process
   (``GaeSB3VecEnv(helper_process=True)``), alternating iteration by iteration in one process, ``K`` pairs.
 
-They reuse ``throughput.py``'s helpers (the zoo recipe, its ``run`` and its physics rates).
+They use the helpers of ``training_rate.py`` (the zoo recipe, its ``run`` and its physics rates), as ``throughput.py`` does.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-from throughput import NETWORK, before_tree_rate, physics_rates, run, zoo_normalize, zoo_recipe
+from training_rate import NETWORK, before_tree_rate, physics_rates, run, zoo_normalize, zoo_recipe
 
 from sb3_gae.callbacks import DashboardCallback
 from sb3_gae.common.vec_env import GaeSB3VecEnv

@@ -28,7 +28,7 @@ import torch as th
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from throughput import NETWORK, zoo_recipe
+from training_rate import NETWORK, zoo_recipe
 
 from sb3_gae.callbacks import DashboardCallback
 from sb3_gae.common.vec_env import GaeSB3VecEnv

@@ -15,7 +15,8 @@ results folder ``benchmarks/results/gait/<env id>/`` (``curve.jsonl``, ``model.z
   frozen): length, return, mean forward speed and gait statistics of each, and their means (``--eval-only``:
   this file alone);
 - ``strip.png``: ``--frames`` frames of the first evaluation episode side by side; ``gait.gif``: the same
-  episode, every ``--every``-th step (at most ``--gif-seconds`` of simulated time), through the tracking camera.
+  episode, every ``--every``-th step (at most ``--gif-seconds`` of simulated time), through the tracking camera,
+  at most 1 MB (:func:`encode_gif`: fewer colours, then fewer frames, until it fits).
 """
 
 from __future__ import annotations
@@ -162,8 +163,49 @@ def evaluate(files: dict[str, Any], episodes: int, every: int, width: int, heigh
     return {**evaluation, "model": str(files["model"]), "vecnormalize": stats}, frames
 
 
+#: the largest GIF :func:`encode_gif` writes, in bytes
+MAX_GIF_BYTES = 1_000_000
+
+
+def _gif_bytes(frames: Sequence[np.ndarray], colors: int, duration_ms: float) -> bytes:
+    """The frames as a looping GIF with one palette of ``colors`` colours (median cut over a sample of frames)."""
+    import io
+
+    from PIL import Image
+
+    sample = np.concatenate(list(frames[:: max(1, len(frames) // 8)]), axis=0)
+    palette = Image.fromarray(sample).quantize(colors=colors, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    images = [Image.fromarray(frame).quantize(palette=palette, dither=Image.Dither.NONE) for frame in frames]
+    buffer = io.BytesIO()
+    images[0].save(
+        buffer, format="GIF", save_all=True, append_images=images[1:], duration=round(duration_ms), loop=0, optimize=True
+    )
+    return buffer.getvalue()
+
+
+def encode_gif(frames: Sequence[np.ndarray], duration_ms: float, max_bytes: int = MAX_GIF_BYTES) -> bytes:
+    """
+    A looping GIF of at most ``max_bytes``: every frame with one palette of 256, else 128, else 64 colours; when
+    none fits, every second frame (each shown twice as long, the same simulated time), and so on.
+
+    :param frames: RGB frames, ``(height, width, 3)`` uint8
+    :param duration_ms: how long each frame is shown
+    :raises ValueError: when not even two frames fit
+    """
+    step = 1
+    while True:
+        picked = frames[::step]
+        for colors in (256, 128, 64):
+            data = _gif_bytes(picked, colors, duration_ms * step)
+            if len(data) <= max_bytes:
+                return data
+        if len(picked) <= 2:
+            raise ValueError(f"no GIF of these frames fits in {max_bytes} bytes")
+        step *= 2
+
+
 def write_media(frames: Sequence[np.ndarray], n_strip: int, fps: float, out: Path, max_frames: int) -> None:
-    import imageio.v2 as imageio
+    """``strip.png`` (``n_strip`` frames side by side) and ``gait.gif`` (the first ``max_frames``, ≤ 1 MB)."""
     from PIL import Image
 
     picks = np.linspace(0, len(frames) - 1, min(n_strip, len(frames))).round().astype(int)
@@ -171,7 +213,7 @@ def write_media(frames: Sequence[np.ndarray], n_strip: int, fps: float, out: Pat
     strip.quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE).save(
         out / "strip.png", optimize=True
     )
-    imageio.mimsave(out / "gait.gif", list(frames[:max_frames]), duration=1000 / fps, loop=0)
+    (out / "gait.gif").write_bytes(encode_gif(list(frames[:max_frames]), 1000 / fps))
 
 
 def main(argv: list[str] | None = None) -> int:

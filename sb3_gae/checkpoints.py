@@ -8,15 +8,19 @@ Every ``sb3-gae train`` run goes through :class:`ResumableExperimentManager`:
   and value networks with their optimizer state, the timestep count, and the VecNormalize statistics when
   the run normalizes): ``rl_model_<steps>_steps.zip``, ``rl_model_vecnormalize_<steps>_steps.pkl`` and, written
   last, ``rl_model_<steps>_steps.json`` (wall time, TensorBoard folder). A checkpoint without its ``.json`` is
-  unfinished and never loaded; every file is written to a temporary name and renamed;
+  unfinished and never loaded; every file is written to a temporary name, flushed to the disk and renamed
+  (:mod:`sb3_gae.checkpoint_files`), and so are ``evaluations.npz`` and the best model. A checkpoint that
+  cannot be written (a full disk) is reported and skipped: training goes on;
 - it writes one row per iteration to ``curve.jsonl`` in the run folder (:class:`CurveCallback`);
-- with ``--resume`` it continues the latest run folder of ``-f`` from its last complete checkpoint, in that
-  folder: the model is loaded with its optimizer, VecNormalize with its statistics, the timestep count goes
-  on (``reset_num_timesteps=False``), the TensorBoard run folder is the same one, written from the
-  checkpoint's step on (``purge_step``: events the killed run wrote past the checkpoint are dropped), and the
-  Monitor files, ``curve.jsonl`` and ``evaluations.npz`` are cut back to the checkpoint before being
-  appended to. Nothing is lost or counted twice. A run folder with no checkpoint starts again from scratch;
-  a finished run (``done.json``) is left alone.
+- with ``--resume`` it continues the latest run folder of ``-f`` from its newest checkpoint that reads back
+  whole (a damaged newer one is skipped with a warning), in that folder: the model is loaded with its
+  optimizer, VecNormalize with its statistics, the timestep count goes on (``reset_num_timesteps=False``), the
+  TensorBoard run folder is the same one, written from the checkpoint's step on (``purge_step``: events the
+  killed run wrote past the checkpoint are dropped), and the Monitor files, ``curve.jsonl`` and
+  ``evaluations.npz`` are cut back to the checkpoint before being appended to. Nothing is lost or counted
+  twice. A run folder without a checkpoint that reads back is left as it is, and the run starts from scratch
+  in the next run folder; a finished run (``done.json``, written when the run reached its ``n_timesteps``:
+  not after Ctrl-C) is left alone. Loading a checkpoint unpickles it: resume only run folders you trust.
 """
 
 from __future__ import annotations
@@ -26,13 +30,14 @@ import glob
 import json
 import os
 import re
-import shutil
+import sys
 import time
 import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from rl_zoo3.callbacks import SaveVecNormalizeCallback
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import get_latest_run_id
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
@@ -40,35 +45,21 @@ from stable_baselines3.common.logger import Logger, TensorBoardOutputFormat, mak
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv, VecEnvWrapper, VecNormalize
 
+from sb3_gae.checkpoint_files import (
+    atomic_write,
+    find_checkpoint,
+    fsync_files,
+    remove_temporaries,
+    replace_durably,
+    temporary_name,
+    write_atomically,
+)
+from sb3_gae.checkpoint_files import last_checkpoint as last_checkpoint  # where callers find it
 from sb3_gae.common.vec_env import zoo_env_role
 from sb3_gae.common.vec_normalize import compiled_vec_normalize
 
 CURVE_FILE = "curve.jsonl"
 DONE_FILE = "done.json"
-_CHECKPOINT = re.compile(r"^rl_model_(\d+)_steps\.json$")
-
-
-def _atomic_write(path: str | os.PathLike[str], text: str) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
-def last_checkpoint(run_dir: str | os.PathLike[str]) -> tuple[int, dict[str, Any]] | None:
-    """
-    :param run_dir: a run folder ``<-f>/<algo>/<env>_<n>``
-    :return: (timesteps, the checkpoint's ``.json``) of the latest complete checkpoint, or None
-    """
-    found = []
-    for name in os.listdir(run_dir):
-        match = _CHECKPOINT.match(name)
-        if match and os.path.isfile(os.path.join(run_dir, f"rl_model_{match.group(1)}_steps.zip")):
-            found.append(int(match.group(1)))
-    if not found:
-        return None
-    steps = max(found)
-    return steps, json.loads(Path(run_dir, f"rl_model_{steps}_steps.json").read_text())
 
 
 class ResumableCheckpoint(CheckpointCallback):
@@ -100,18 +91,30 @@ class ResumableCheckpoint(CheckpointCallback):
             self.save()
 
     def save(self) -> None:
-        """Write the checkpoint of the current timestep."""
+        """
+        Write the checkpoint of the current timestep, after flushing the logs it cuts back to on resume. A file
+        that cannot be written (disk full...) is reported on stderr and the checkpoint skipped: the previous one
+        stays whole, training goes on, and the next one is due ``save_freq`` steps later.
+        """
         steps = self.num_timesteps
-        model_path = self._checkpoint_path(extension="zip")
-        tmp_model = os.path.join(self.save_path, f".tmp-{os.path.basename(model_path)}")
-        self.model.save(tmp_model)
-        os.replace(tmp_model, model_path)
+        self.last_saved = steps
+        folder = Path(self.save_path)
+        fsync_files([folder / CURVE_FILE, *folder.glob(f"*{Monitor.EXT}")])  # the logs resume cuts back to it
+        try:
+            self._write(steps)
+        except OSError as e:
+            _warn(
+                f"the checkpoint at {steps} steps was not written ({e}); the previous checkpoint is intact, training goes on"
+            )
+            return
+        if self.verbose >= 1:
+            print(f"Checkpoint at {steps} steps: {self._checkpoint_path(extension='zip')}")
+
+    def _write(self, steps: int) -> None:
+        write_atomically(self._checkpoint_path(extension="zip"), self.model.save)
         vec_normalize = self.model.get_vec_normalize_env()
         if vec_normalize is not None:
-            stats_path = self._checkpoint_path("vecnormalize_", extension="pkl")
-            tmp_stats = os.path.join(self.save_path, f".tmp-{os.path.basename(stats_path)}")
-            vec_normalize.save(tmp_stats)
-            os.replace(tmp_stats, stats_path)
+            write_atomically(self._checkpoint_path("vecnormalize_", extension="pkl"), vec_normalize.save)
         meta = {
             "num_timesteps": steps,
             "wall_s": self.wall_offset + time.perf_counter() - self.start,
@@ -119,10 +122,12 @@ class ResumableCheckpoint(CheckpointCallback):
             "vecnormalize": vec_normalize is not None,
             "time": time.time(),  # the Monitor files' clock: their rows up to here are the checkpoint's episodes
         }
-        _atomic_write(self._checkpoint_path(extension="json"), json.dumps(meta))
-        self.last_saved = steps
-        if self.verbose >= 1:
-            print(f"Checkpoint at {steps} steps: {model_path}")
+        atomic_write(self._checkpoint_path(extension="json"), json.dumps(meta))  # last: the checkpoint is whole
+
+
+def _warn(message: str) -> None:
+    """One ``sb3-gae train: warning:`` line on stderr."""
+    print(f"sb3-gae train: warning: {message}", file=sys.stderr, flush=True)
 
 
 def _tensorboard_dir(logger: Logger) -> str | None:
@@ -225,7 +230,7 @@ def read_curve(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
 def _cut_curve(path: Path, steps: int) -> None:
     if path.exists():
         rows = [row for row in read_curve(path) if row["timesteps"] <= steps]
-        _atomic_write(path, "".join(json.dumps(row) + "\n" for row in rows))
+        atomic_write(path, "".join(json.dumps(row) + "\n" for row in rows))
 
 
 def _cut_monitors(run_dir: Path, checkpoint: dict[str, Any], steps: int) -> float | None:
@@ -237,10 +242,11 @@ def _cut_monitors(run_dir: Path, checkpoint: dict[str, Any], steps: int) -> floa
 
     :return: the files' ``t_start`` (None: no file)
     """
-    files = [m for m in sorted(run_dir.glob(f"*{Monitor.EXT}")) if len(m.read_text().splitlines()) >= 2]
+    texts = {m: m.read_bytes().decode() for m in sorted(run_dir.glob(f"*{Monitor.EXT}"))}  # csv's \r\n kept
+    files = [m for m, text in texts.items() if len(text.splitlines()) >= 2]
     t_start = None
     for monitor in files:
-        lines = monitor.read_text().splitlines(keepends=True)
+        lines = texts[monitor].splitlines(keepends=True)
         t_start = float(json.loads(lines[0][1:])["t_start"])
         keep, total = lines[:2], 0
         for row in csv.DictReader(lines[1:]):
@@ -254,7 +260,7 @@ def _cut_monitors(run_dir: Path, checkpoint: dict[str, Any], steps: int) -> floa
             elif total > steps // len(files):
                 break
             keep.append(line)
-        _atomic_write(monitor, "".join(keep))
+        atomic_write(monitor, "".join(keep))
     return t_start
 
 
@@ -321,15 +327,29 @@ class ResumableExperimentManager(ExperimentManager):
         latest = get_latest_run_id(self.log_path, self.env_name)
         run_dir = os.path.join(self.log_path, f"{self.env_name}_{latest}")
         if resume and latest > 0 and os.path.isdir(run_dir):
+            self._resume(run_dir)
+
+    def _resume(self, run_dir: str) -> None:
+        """
+        Continue ``run_dir`` from its newest checkpoint that reads back whole (a damaged newer one is skipped with
+        a warning); without one, leave the folder as it is: this run starts from scratch in the next run folder.
+        """
+        if os.path.isfile(os.path.join(run_dir, DONE_FILE)):
             self.save_path = run_dir
-            self.params_path = os.path.join(run_dir, str(self.env_name))
-            self.already_done = os.path.isfile(os.path.join(run_dir, DONE_FILE))
-            self.resume_from = last_checkpoint(run_dir)
-            if self.resume_from is None and not self.already_done:  # killed before its first checkpoint
-                shutil.rmtree(run_dir)
-            elif self.resume_from is not None:
-                self.trained_agent = os.path.join(run_dir, f"rl_model_{self.resume_from[0]}_steps.zip")
-                self.continue_training = True
+            self.already_done = True
+            return
+        found, skipped = find_checkpoint(run_dir)
+        for line in skipped:
+            _warn(f"{line}: skipped")
+        if found is None:
+            why = "all its checkpoints are damaged" if skipped else "it has no checkpoint"
+            _warn(f"nothing to resume in {run_dir} ({why}): it is left as it is; this run starts in {self.save_path}")
+            return
+        self.save_path = run_dir
+        self.params_path = os.path.join(run_dir, str(self.env_name))
+        self.resume_from = found
+        self.trained_agent = os.path.join(run_dir, f"rl_model_{found[0]}_steps.zip")
+        self.continue_training = True
 
     @property
     def wall_offset(self) -> float:
@@ -341,6 +361,12 @@ class ResumableExperimentManager(ExperimentManager):
         if self.resume_from is not None:
             steps = self.resume_from[0]
             print(f"Resuming {self.save_path} from its checkpoint at {steps} steps")
+            folders = [self.save_path, self.params_path]  # the best model's statistics are in the second
+            removed = [
+                os.path.relpath(path, self.save_path) for f in folders if os.path.isdir(f) for path in remove_temporaries(f)
+            ]
+            if removed:
+                print(f"Removed the temporary files of an unfinished write: {', '.join(removed)}")
             _cut_curve(Path(self.save_path) / CURVE_FILE, steps)
             self._evaluations = _cut_evaluations(Path(self.save_path), steps)
         return super().setup_experiment()
@@ -393,8 +419,10 @@ class ResumableExperimentManager(ExperimentManager):
             self.callbacks.append(ResumableCheckpoint(save_freq, self.save_path, offset, verbose=self.verbose))
         evaluations = self._evaluations
         for callback in self.callbacks:
-            if isinstance(callback, EvalCallback) and evaluations is not None:
-                _restore_evaluations(callback, evaluations)
+            if isinstance(callback, EvalCallback):
+                _write_whole(callback)
+                if evaluations is not None:
+                    _restore_evaluations(callback, evaluations)
 
     def learn(self, model: Any) -> None:
         if self.resume_from is None:
@@ -424,7 +452,67 @@ class ResumableExperimentManager(ExperimentManager):
 
     def save_trained_model(self, model: Any) -> None:
         super().save_trained_model(model)
-        _atomic_write(os.path.join(self.save_path, DONE_FILE), json.dumps({"num_timesteps": int(model.num_timesteps)}))
+        if model.num_timesteps < self.n_timesteps:  # stopped early (Ctrl-C): not finished, --resume goes on
+            print(f"Stopped at {model.num_timesteps} of {self.n_timesteps} steps: --resume continues from the last checkpoint")
+            return
+        atomic_write(os.path.join(self.save_path, DONE_FILE), json.dumps({"num_timesteps": int(model.num_timesteps)}))
+
+
+class _SaveBest(BaseCallback):
+    """
+    An EvalCallback's ``callback_on_new_best`` that writes the new best model and its VecNormalize statistics
+    with :func:`sb3_gae.checkpoint_files.write_atomically` (where SB3 and rl-zoo3 write them in place).
+
+    :param model_path: ``best_model.zip``
+    :param stats_path: where rl-zoo3 keeps the statistics (``<env>/vecnormalize.pkl``)
+    """
+
+    def __init__(self, model_path: str, stats_path: str) -> None:
+        super().__init__()
+        self.model_path = model_path
+        self.stats_path = stats_path
+
+    def _on_step(self) -> bool:
+        write_atomically(self.model_path, self.model.save)
+        vec_normalize = self.model.get_vec_normalize_env()
+        if vec_normalize is not None:
+            write_atomically(self.stats_path, vec_normalize.save)
+        return True
+
+
+class _PublishEvaluations(BaseCallback):
+    """An EvalCallback's ``callback_after_eval``: renames the ``evaluations.npz`` it wrote under a temporary name."""
+
+    def __init__(self, tmp: str, path: str) -> None:
+        super().__init__()
+        self.tmp = tmp
+        self.path = path
+
+    def _on_step(self) -> bool:
+        if os.path.exists(self.tmp):
+            replace_durably(self.tmp, self.path)
+        return True
+
+
+def _write_whole(callback: EvalCallback) -> None:
+    """
+    Make rl-zoo3's EvalCallback write its files whole, so that a kill while it writes them leaves the previous
+    ones intact: ``evaluations.npz`` under a temporary name, renamed after each evaluation, and the best model
+    with its statistics through :class:`_SaveBest` (when the callbacks are rl-zoo3's own).
+    """
+    new_best = callback.callback_on_new_best
+    if callback.best_model_save_path is not None and type(new_best) is SaveVecNormalizeCallback and not new_best.name_prefix:
+        best = _SaveBest(
+            os.path.join(callback.best_model_save_path, "best_model.zip"), os.path.join(new_best.save_path, "vecnormalize.pkl")
+        )
+        best.parent = callback
+        callback.callback_on_new_best = best
+        callback.best_model_save_path = None
+    if callback.log_path is not None and callback.callback is None:
+        path = f"{callback.log_path}.npz"  # np.savez adds the extension
+        callback.log_path = temporary_name(callback.log_path)
+        callback.callback = _PublishEvaluations(f"{callback.log_path}.npz", path)
+        callback.callback.parent = callback
 
 
 def _restore_evaluations(callback: EvalCallback, arrays: dict[str, np.ndarray]) -> None:

@@ -1,8 +1,10 @@
 """
 ``sb3-gae train --resume``: a run killed with SIGKILL continues from its last checkpoint with its model and
 optimizer, its VecNormalize statistics, its timestep count and its curves (curve.jsonl, TensorBoard, Monitor,
-evaluations), nothing lost or counted twice; checkpoints load back for ``enjoy``; run folders never run code
-unless trusted; ``enjoy`` without a display stops with a message.
+evaluations), nothing lost or counted twice; checkpoints load back for ``enjoy``; a run's ``config.yml`` names
+no code that runs unless ``--trust-config`` (its ``.zip`` and ``.pkl`` files are pickles, though: loading a
+checkpoint or a model unpickles it, so resume or enjoy only run folders you trust); ``enjoy`` without a display
+stops with a message. Kills at chosen moments, damaged files and a full disk: ``test_faults_resume.py``.
 """
 
 from __future__ import annotations
@@ -171,11 +173,11 @@ def test_logs_cut_back_to_the_checkpoint(tmp_path):
     head = '#{"t_start": 5.0, "env_id": "x"}\nr,l,t\n'
     rows = ["1.0,100,0.1\n", "2.0,150,0.2\n", "3.0,200,0.3\n"]
     (tmp_path / "0.monitor.csv").write_text(head + "".join(rows))
-    (tmp_path / "1.monitor.csv").write_text(head + rows[0] + "2.0,15")
+    (tmp_path / "1.monitor.csv").write_bytes((head + rows[0] + "2.0,15").replace("\n", "\r\n").encode())  # csv's
     # a checkpoint without its wall clock: each of the 2 files keeps its share of the 500 steps
     assert _cut_monitors(tmp_path, {}, 500) == 5.0
     assert (tmp_path / "0.monitor.csv").read_text() == head + "".join(rows[:2])  # 100 + 150 <= 250 steps of env 0
-    assert (tmp_path / "1.monitor.csv").read_text() == head + rows[0]
+    assert (tmp_path / "1.monitor.csv").read_bytes() == (head + rows[0]).replace("\n", "\r\n").encode()
     # one VecMonitor file for every world (the batched robots): the episodes that ended by the checkpoint's time
     vec_dir = tmp_path / "vec"
     vec_dir.mkdir()

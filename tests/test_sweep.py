@@ -357,7 +357,7 @@ def test_sigterm_landing_in_a_library_cleanup_still_says_k_of_n(tmp_path, monkey
 
 
 # the grids' budgets: the humanoid's is its entry's; TARS's entry has 3.5e7 (for its slowest seed), its λ grid
-# runs 1.5e7, the humanoid's budget, by which the λ's have separated (benchmarks/README.md)
+# runs 1.5e7, the humanoid's budget, by which the λ's have separated (docs/results.md, Figure 5 at the gait budget)
 GAIT_GRIDS = [("fig4_humanoid_gait.yml", "GaeHumanoid-v0", None), ("fig5_tars_gait.yml", "GaeTARS-v0", 15_000_000)]
 
 

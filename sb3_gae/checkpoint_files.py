@@ -28,8 +28,10 @@ from pathlib import Path
 from typing import Any
 
 TMP_PREFIX = ".tmp-"
-# this module's temporary files, and those of the versions before it (``<name>.tmp<pid>``)
-_TEMPORARY = re.compile(rf"^{re.escape(TMP_PREFIX)}|\.tmp\d+$")
+# this module's temporary files, and those the versions before it wrote (``<name>.tmp<pid>``)
+_TEMPORARY = re.compile(
+    rf"^{re.escape(TMP_PREFIX)}|^(rl_model_\d+_steps\.json|curve\.jsonl|done\.json|\d*\.?monitor\.csv)\.tmp\d+$"
+)
 _CHECKPOINT = re.compile(r"^rl_model_(\d+)_steps\.json$")
 
 

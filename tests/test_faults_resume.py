@@ -453,3 +453,15 @@ def test_damaged_checkpoints_are_not_chosen(tmp_path, model):
         assert found is not None and found[0] == 512
     (tmp_path / "rl_model_512_steps.zip").write_bytes(_flip_a_byte_inside((tmp_path / "rl_model_512_steps.zip").read_bytes()))
     assert last_checkpoint(tmp_path)[0] == 256
+
+
+def test_only_temporary_files_are_removed(tmp_path):
+    """The temporary names of this code and of the versions before it go; every other file stays."""
+    from sb3_gae.checkpoint_files import remove_temporaries
+
+    temporary = [".tmp-rl_model_512_steps.zip", ".tmp-evaluations.npz", "curve.jsonl.tmp4242", "0.monitor.csv.tmp7"]
+    kept = ["curve.jsonl", "rl_model_512_steps.zip", "notes.tmp1", "0.monitor.csv", "evaluations.npz"]
+    for name in temporary + kept:
+        (tmp_path / name).write_text(name)
+    assert sorted(os.path.basename(p) for p in remove_temporaries(tmp_path)) == sorted(temporary)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)

@@ -283,11 +283,11 @@ class PhysicsHelper:
         if self._completed != self._requested:  # a wait was interrupted (Ctrl-C): let that step finish first
             self.wait()
         self._requested += 1
-        self._counters[_REQUEST] = self._requested
         try:
-            os.write(self._work, _STEP)
+            os.write(self._work, _STEP)  # the byte first: a helper that sees the hint finds it and never sleeps
         except BrokenPipeError:
             self._raise_exited()
+        self._counters[_REQUEST] = self._requested
 
     def wait(self) -> None:
         """
@@ -302,12 +302,13 @@ class PhysicsHelper:
             pass
         deadline = time.monotonic() + self.timeout_s
         while self._completed != target:
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                self._missed_deadline(target)
-            if not self._poller.poll(math.ceil(1000 * min(remaining, _CHECK_EVERY_S))):
-                self.check_alive()
-                continue
+            if counters[_DONE] != target:  # not announced yet: sleep until the byte comes (else it is there)
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    self._missed_deadline(target)
+                if not self._poller.poll(math.ceil(1000 * min(remaining, _CHECK_EVERY_S))):
+                    self.check_alive()
+                    continue
             answer = os.read(self._done, 4096)
             error = answer.find(_ERROR)  # the first e: done bytes come before it, its pickled text after
             self._completed += answer[: len(answer) if error < 0 else error].count(_DONE_TOKEN)
@@ -436,12 +437,13 @@ def _serve(config: dict[str, Any]) -> None:
     last = time.perf_counter()
     try:
         while True:
-            if counters[_REQUEST] == completed and time.perf_counter() - last < spin_s:
-                continue  # spin: a step is likely soon (collection)
-            if not poller.poll(1000):  # sleep until a byte comes (or a second passes)
-                if os.getppid() != parent:
-                    break
-                continue
+            if counters[_REQUEST] == completed:  # not announced (else its byte is in the pipe already)
+                if time.perf_counter() - last < spin_s:
+                    continue  # spin: a step is likely soon (collection)
+                if not poller.poll(1000):  # sleep until a byte comes (or a second passes)
+                    if os.getppid() != parent:
+                        break
+                    continue
             if os.read(work, 1) != _STEP:  # quit, or the caller's end closed (it exited)
                 break
             try:
@@ -460,8 +462,8 @@ def _serve(config: dict[str, Any]) -> None:
                 os.write(done, _ERROR + pickle.dumps((type(error).__name__, str(error))))
                 break
             completed += 1
+            os.write(done, _DONE_TOKEN)  # the byte first, then the hint (see PhysicsHelper.start)
             counters[_DONE] = completed
-            os.write(done, _DONE_TOKEN)
             last = time.perf_counter()
     except BrokenPipeError:  # the caller is gone
         pass

@@ -12,6 +12,7 @@ from pathlib import Path
 import optuna
 import pytest
 from sweep_helpers import (
+    SWEEP,
     alive,
     assert_whole_curves,
     checkpoints,
@@ -112,7 +113,7 @@ def test_changed_definition_is_a_new_cell(tmp_path):
     assert "1 runs, 0 already finished, 1 to go" in again.stdout
     steps = sorted(r["curve"][-1]["timesteps"] for r in results(out).values())
     assert steps == [128, 192]
-    report = run([*sweep_args(grid, out)[:2], "report", str(grid), "--out", str(out)])
+    report = run([*SWEEP, "report", str(grid), "--out", str(out)])
     assert report.returncode == 0 and json.loads((out / "summary.json").read_text())[0]["seeds"] == 1
 
 

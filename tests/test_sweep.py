@@ -450,3 +450,16 @@ def test_a_variant_s_own_seeds_replace_the_grid_s(tmp_path):
 def load_grid_text(tmp_path, text):
     (tmp_path / "plain.yml").write_text(text)
     return load_grid(tmp_path / "plain.yml")
+
+
+def test_sweeps_sit_above_the_algorithm_and_below_the_cli():
+    """``sb3_gae/sweeps/`` imports neither the CLI nor ``benchmarks``, and only the CLI imports it."""
+    from test_layering import ROOT, imported_modules, sources, violations
+
+    assert sources("sb3_gae/sweeps") and violations("sb3_gae/sweeps", ("sb3_gae.cli", "benchmarks")) == []
+    users = {
+        str(path.relative_to(ROOT))
+        for path in sources("sb3_gae")
+        if "sweeps" not in path.parts and any(m.startswith("sb3_gae.sweeps") for m in imported_modules(path))
+    }
+    assert users == {"sb3_gae/cli.py"}

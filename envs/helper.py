@@ -337,7 +337,8 @@ class PhysicsHelper:
         assert self._process is not None
         with contextlib.suppress(subprocess.TimeoutExpired):
             self._process.wait(timeout=5)  # its end of the pipe closes just before it exits
-        pid, code = self._process.pid, self._process.returncode
+        pid = self._process.pid
+        code = self._process.returncode
         if code is None:
             raise RuntimeError(f"the physics helper process (pid {pid}) closed its pipe; its state: {process_state(pid)}")
         raise RuntimeError(f"the physics helper process (pid {pid}) exited with code {code}")
@@ -431,7 +432,9 @@ def _serve(config: dict[str, Any]) -> None:
     models = [model] * rows
     state, control = arrays["state"][split:], arrays["control"][split:]
     state_out, sensordata = arrays["state_out"][split:], arrays["sensordata"][split:]
-    parent, spin_s, completed = config["parent"], config["spin_s"], 0
+    parent = config["parent"]
+    spin_s = config["spin_s"]
+    completed = 0
     poller = select.poll()
     poller.register(work, select.POLLIN)
     last = time.perf_counter()

@@ -75,10 +75,12 @@ def test_a_stopped_helper_raises_within_the_deadline() -> None:
     watchdog.start()
     try:
         os.kill(pid, signal.SIGSTOP)
-        wall, cpu = time.monotonic(), time.process_time()
+        wall = time.monotonic()
+        cpu = time.process_time()
         with pytest.raises(RuntimeError, match=rf"physics helper process \(pid {pid}\) did not finish step 2 .*T \(stopped\)"):
             env.step(np.zeros((2, 10)))
-        wall, cpu = time.monotonic() - wall, time.process_time() - cpu
+        wall = time.monotonic() - wall
+        cpu = time.process_time() - cpu
         assert 0.9 < wall < 5.0, wall
         assert cpu < 0.3 * wall, (cpu, wall)  # it slept in poll, it did not spin
         os.kill(pid, signal.SIGCONT)

@@ -9,8 +9,9 @@ batch: the state, control and output arrays live in shared memory, the calling p
 the same model (so every world's numbers are the ones one process computes).
 
 The hand-over, each way, is one byte through a pipe: the caller writes ``s`` (step) to the work pipe, the helper
-answers ``d`` (done) on the done pipe. A waiting side first spins on a counter in the shared block (a hint only,
-so that a hand-over during collection costs microseconds), then blocks in ``poll`` on the pipe; it reads the
+answers ``d`` (done) on the done pipe, each side writing its byte and then a counter in the shared block. A
+waiting side first spins on that counter (a hint only, so that a hand-over during collection costs a few
+microseconds: once the hint is seen the byte is in the pipe), then blocks in ``poll`` on the pipe; it reads the
 data only after it has read the byte, so the pipe's system calls order the data's writes before its reads on
 any processor. The helper spins ``spin_s`` after each step, then sleeps in ``poll`` until the next one (during
 ``train()``, so it leaves the cores to torch); the caller spins ``wait_spin_s``, then sleeps in ``poll`` too.
@@ -21,7 +22,7 @@ by ``SIGSTOP``, a debugger or a frozen cgroup, or starved) as a ``RuntimeError``
 (``/proc/<pid>/stat``: ``T (stopped)``, ...). A MuJoCo error in the helper's rollout comes back as
 ``mujoco.FatalError`` with MuJoCo's message.
 
-The helper runs ``python -c`` with ``SIGINT`` ignored from its first instruction (Ctrl-C reaches the whole
+The helper runs ``python -c`` with ``SIGINT`` blocked across the exec and then ignored (Ctrl-C reaches the whole
 process group; the caller handles it and closes the helper), imports ``gae_envs.helper`` (no re-import of the
 caller's ``__main__``) and exits when the caller closes the batch, when the caller's process ends (its end of
 the work pipe closes, or the parent changes) or after an error. The shared block is a POSIX shared-memory

@@ -174,6 +174,24 @@ def test_results_are_written_once(tmp_path):
     assert os.listdir(tmp_path / "runs") == ["c.json"]  # no temporary file left
 
 
+@pytest.mark.parametrize(
+    "name", ["peers_mujoco_tuned", "mujoco_ablation", "fig4_humanoid_gait", "fig5_tars_gait", "walker_recipe_seeds37"]
+)
+def test_committed_sweeps_are_found_finished(name):
+    """Cell ids are what they were: every committed result of a grid is found as its cell's, so `sb3-gae sweep run`
+    on its folder runs nothing again, and each record's definition is its cell's."""
+    from sb3_gae.sweeps.results import finished
+
+    planned = {c.cell_id: c for c in cells(load_grid(GRIDS / f"{name}.yml"))}
+    out = GRIDS.parent / "results" / name
+    assert finished(out) == set(planned)
+    for path in sorted((out / "runs").glob("*.json")):
+        record = json.loads(path.read_text())
+        assert record["cell_id"] == path.stem
+        if "definition" in record:
+            assert record["definition"] == planned[path.stem].definition
+
+
 def test_long_curves_are_thinned_when_written(tmp_path):
     """A result's curve keeps at most 2000 rows (first and last kept, evenly spaced between, the run's own count
     recorded); a shorter one is written whole, and both read back, as do results written before the rule."""

@@ -166,12 +166,14 @@ class GaeVectorEnv(VectorEnv):
     as the single environment reads it, ``frame_skip=1`` included), ends its episode with
     ``info["unstable"] = True`` and the single environment's unstable-step terms; the other worlds are untouched.
     A MuJoCo error (``mujoco.FatalError``, e.g. a model whose ``<size memory>`` is too small) is raised again
-    naming the env, its model file and the step; on MuJoCo's own thread pool (``nthread >= 2``) MuJoCo cannot
-    raise it and ends the process instead, so use ``nthread=1`` (or the helper) for a model that may fail.
+    naming the env, its model file and the step. On MuJoCo's own thread pool (``nthread >= 2``, opt-in) MuJoCo
+    cannot raise it and ends the process instead: the default, ``nthread=1``, raises on every path.
 
     :param num_envs: number of worlds ``N`` (>= 1)
-    :param nthread: threads of MuJoCo's pool stepping the worlds (>= 1; default: the cores this process may
-        use, :func:`available_cores`, or 1 with ``helper_process``); 1 steps every world on the calling thread
+    :param nthread: threads of MuJoCo's pool stepping the worlds (>= 1, default 1: every world on the calling
+        thread, where a MuJoCo error is a Python exception; None: the cores this process may use,
+        :func:`available_cores`, or 1 with ``helper_process``). A pool of 2 gained 1.07x at the batch's call
+        size (32 humanoid worlds x 2 steps; ``benchmarks/second_core.py``)
     :param max_episode_steps: episode length cap (truncation), counted per world; None: no cap
     :param autoreset_mode: ``AutoresetMode`` (or its value string)
     :param render_mode: ``"rgb_array"`` or ``"depth_array"`` (:meth:`render` returns one frame per world) or None
@@ -197,7 +199,7 @@ class GaeVectorEnv(VectorEnv):
     def __init__(
         self,
         num_envs: int = 1,
-        nthread: int | None = None,
+        nthread: int | None = 1,
         max_episode_steps: int | None = MAX_EPISODE_STEPS,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,

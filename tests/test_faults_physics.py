@@ -288,15 +288,15 @@ _MUJOCO_ERROR = r"step \d+.*: MuJoCo error: .*mj_stackAlloc: out of memory"
 
 @pytest.mark.parametrize("where", ["single", "batch", "helper"])
 def test_a_mujoco_error_is_a_python_exception(where: str, tmp_path: Path) -> None:
-    """The single env's default step, the batch (MuJoCo on the calling thread) and the helper process each raise
-    mujoco.FatalError naming the env, its model file and the step."""
+    """The single env's default step, the batch (its default: MuJoCo on the calling thread) and the helper process
+    each raise mujoco.FatalError naming the env, its model file and the step."""
     xml = _tiny_arena_model(tmp_path)
     if where == "single":
         env: Any = gym.make("GaeHumanoid-v0", xml_file=xml)
         action: Any = np.zeros(10, dtype=np.float32)
         name = r"GaeHumanoid-v0 \(GaeHumanoidEnv on .*humanoid_13K\.xml\), "
     else:
-        env = GaeHumanoidVectorEnv(num_envs=4, nthread=1, helper_process=where == "helper", xml_file=xml)
+        env = gym.make_vec("GaeHumanoid-v0", num_envs=4, helper_process=where == "helper", xml_file=xml)
         action = np.zeros((4, 10))
         name = r"GaeHumanoidVectorEnv\(num_envs=4\) on .*humanoid_13K\.xml, "
     env.reset(seed=0)

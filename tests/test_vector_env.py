@@ -141,7 +141,8 @@ def test_make_vec_registration_and_keywords() -> None:
 def test_thread_count_parameter() -> None:
     if hasattr(os, "sched_getaffinity"):
         assert available_cores() == len(os.sched_getaffinity(0))
-    assert gae_envs.vector.GaeHumanoidVectorEnv(num_envs=2).nthread == available_cores()
+    assert gae_envs.vector.GaeHumanoidVectorEnv(num_envs=2).nthread == 1  # where a MuJoCo error raises
+    assert gae_envs.vector.GaeHumanoidVectorEnv(num_envs=2, nthread=None).nthread == available_cores()
     # the SB3 adapter (training: torch's threads share the cores) steps on the calling thread unless told otherwise
     assert GaeSB3VecEnv("GaeHumanoid-v0", n_envs=2).vector_env.nthread == 1
     assert GaeSB3VecEnv("GaeHumanoid-v0", n_envs=2, nthread=None).vector_env.nthread == available_cores()

@@ -238,8 +238,10 @@ def test_dict_buffer_twin_matches():
     )
 
 
-@pytest.mark.parametrize("where", ["rewards", "values", "observations", "last_values"])
+@pytest.mark.parametrize("where", ["rewards", "values", "last_values"])
 def test_non_finite_data_is_reported_by_name(where):
+    """A non-finite input makes the advantages non-finite: the error names that input, not its consequence. (The
+    env's observations and rewards are checked where they enter, at each step: tests/test_validation.py.)"""
     rewards, values, starts, last_values, dones = random_rollout(8, n_steps=6, n_envs=2)
     if where == "rewards":
         rewards[3, 1] = np.nan
@@ -248,7 +250,5 @@ def test_non_finite_data_is_reported_by_name(where):
     if where == "last_values":
         last_values[1] = np.nan
     buffer = filled_buffer(rewards, values, starts, 0.9, 1.0)
-    if where == "observations":
-        buffer.observations[4, 1, 0] = np.nan
     with pytest.raises(NonFiniteError, match=rf"Non-finite {where} in the rollout buffer"):
         buffer.compute_returns_and_advantage(th.as_tensor(last_values), dones)

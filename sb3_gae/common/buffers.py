@@ -51,19 +51,27 @@ def _check_finite(name: str, array: np.ndarray, origin: str) -> None:
 
 
 _OVERFLOW = "an overflow of float32 (|value| > 3.4e38): rescale the rewards, e.g. with VecNormalize"
+_REWARD_ORIGIN = "the environment (or a reward wrapper / the timeout bootstrap)"
 
 
-def check_rollout_outputs(buffer: RolloutBuffer | DictRolloutBuffer) -> None:
+def check_rollout_outputs(
+    buffer: RolloutBuffer | DictRolloutBuffer, inputs: dict[str, tuple[np.ndarray, str]] | None = None
+) -> None:
     """
-    Raise :class:`NonFiniteError` if the rewards, advantages or value targets of a filled buffer of *any*
-    rollout-buffer class hold a NaN or an infinity; advantages and targets are checked after their cast to
-    float32, where a finite float64 sum may overflow.
+    Raise :class:`NonFiniteError` if the advantages or value targets of a filled buffer of *any* rollout-buffer
+    class hold a NaN or an infinity, after their cast to float32, where a finite float64 sum may overflow. Only then
+    are the inputs they were computed from looked at, so that the error names the first non-finite one (the
+    rewards, the values...) rather than its consequence: on a finite batch each array is read once.
 
     :param buffer: a buffer after ``compute_returns_and_advantage`` (before ``get``)
+    :param inputs: name -> (array, where it comes from), in the order to report them; default: the rewards
     """
-    _check_finite("rewards", buffer.rewards, "the environment (or a reward wrapper / the timeout bootstrap)")
-    _check_finite("advantages", buffer.advantages, _OVERFLOW)
-    _check_finite("returns", buffer.returns, _OVERFLOW)
+    for name, array in (("advantages", buffer.advantages), ("returns", buffer.returns)):
+        if np.isfinite(array).all():
+            continue
+        for input_name, (input_array, origin) in (inputs or {"rewards": (buffer.rewards, _REWARD_ORIGIN)}).items():
+            _check_finite(input_name, input_array, origin)
+        _check_finite(name, array, _OVERFLOW)
 
 
 def lambda_return_advantages(
@@ -238,9 +246,6 @@ class _LambdaReturnMixin:
         if n_steps:
             self._episode_step = self.timesteps[n_steps - 1] + 1
 
-    def _observation_arrays(self) -> dict[str, np.ndarray]:
-        raise NotImplementedError
-
     def compute_returns_and_advantage(self, last_values: th.Tensor, dones: np.ndarray) -> None:
         """
         Fill ``advantages`` (GAE(γ, λ), Eq. 16, or the "no value function" estimator) and ``returns``
@@ -250,11 +255,13 @@ class _LambdaReturnMixin:
         :param dones: whether the last step ended its episode, one per env
         """
         last = last_values.clone().cpu().numpy().reshape(-1).astype(np.float64)
-        for name, array in self._observation_arrays().items():
-            _check_finite(name, array, "the environment (or an observation wrapper such as VecNormalize)")
-        _check_finite("rewards", self.rewards, "the environment (or a reward wrapper / the timeout bootstrap)")
-        _check_finite("values", self.values, "the value network evaluated during collection")
-        _check_finite("last_values", last[None], "the value network evaluated on the last observation")
+        # the inputs are looked at only if an output is not finite (check_rollout_outputs); the observations and
+        # rewards are checked where they enter, at each step of the collection (sb3_gae.common.nan_guard)
+        self._inputs = {
+            "rewards": (self.rewards, _REWARD_ORIGIN),
+            "values": (self.values, "the value network evaluated during collection"),
+            "last_values": (last[None], "the value network evaluated on the last observation"),
+        }
 
         vf_lambda = self.gae_lambda if self.vf_lambda is None else self.vf_lambda
         if self.advantage_estimator == "no_value_function":
@@ -281,7 +288,7 @@ class _LambdaReturnMixin:
         self._check_outputs()
 
     def _check_outputs(self) -> None:
-        check_rollout_outputs(self)  # type: ignore[arg-type]
+        check_rollout_outputs(self, self._inputs)  # type: ignore[arg-type]
 
 
 class LambdaReturnRolloutBuffer(_LambdaReturnMixin, RolloutBuffer):
@@ -300,14 +307,8 @@ class LambdaReturnRolloutBuffer(_LambdaReturnMixin, RolloutBuffer):
         batch-mean return at the same episode timestep)
     """
 
-    def _observation_arrays(self) -> dict[str, np.ndarray]:
-        return {"observations": self.observations}
-
 
 class LambdaReturnDictRolloutBuffer(_LambdaReturnMixin, DictRolloutBuffer):
     """
     Dict-observation twin of :class:`LambdaReturnRolloutBuffer` (same parameters).
     """
-
-    def _observation_arrays(self) -> dict[str, np.ndarray]:
-        return {f"observations[{key!r}]": value for key, value in self.observations.items()}

@@ -1,4 +1,4 @@
-"""Stop training at the first non-finite observation or reward, naming it, before the policy sees it."""
+"""Stop training at the first non-finite observation or reward, naming it, where it enters: before the policy sees it."""
 
 from __future__ import annotations
 
@@ -25,9 +25,11 @@ def _check(name: str, array: np.ndarray, step: int) -> None:
 
 class NonFiniteGuard(BaseCallback):
     """
-    Checks, on every step of ``collect_rollouts``, that the new observations are finite before the policy sees
-    them (rewards, values and timeout bootstraps are checked by the λ-return buffer, and rewards, advantages
-    and targets of any buffer class by ``GAETRPO.train``, before any update). Added by ``GAETRPO.learn``.
+    Checks, on every step of ``collect_rollouts``, that the env's new observations and rewards are finite, before
+    the policy sees them and before the timeout bootstrap adds to the rewards. This is the one check of the env's
+    data; the advantages and value targets are checked where they are computed (the λ-return buffer, or
+    ``GAETRPO.train`` for any other buffer class), naming the first non-finite input (the values...) if one is.
+    Added by ``GAETRPO.learn``.
     """
 
     def _check_obs(self, obs: np.ndarray | dict[str, np.ndarray], step: int) -> None:
@@ -42,7 +44,6 @@ class NonFiniteGuard(BaseCallback):
             self._check_obs(self.model._last_obs, self.num_timesteps)  # type: ignore[arg-type]
 
     def _on_step(self) -> bool:
-        # rewards are checked once, at the rollout's end (nothing uses them before); observations here, before
-        # the policy sees them
         self._check_obs(self.locals["new_obs"], self.num_timesteps)
+        _check("rewards", self.locals["rewards"], self.num_timesteps)
         return True

@@ -3,7 +3,6 @@ from __future__ import annotations
 import contextlib
 import copy
 from collections.abc import Iterator
-from math import nan
 from typing import Any, ClassVar, TypeVar
 
 import torch as th
@@ -20,7 +19,6 @@ from torch import nn
 from sb3_gae.common.buffers import (
     LambdaReturnDictRolloutBuffer,
     LambdaReturnRolloutBuffer,
-    NonFiniteError,
     _LambdaReturnMixin,
     check_rollout_outputs,
 )
@@ -31,13 +29,36 @@ from sb3_gae.common.trust_region import (
     TrustRegionResult,
     fisher_vector_product_fn,
     flat_grad,
-    gauss_newton_product_fn,
     trust_region_step,
 )
 from sb3_gae.common.validation import critic_options, lambda_return_twin, validate_gaetrpo
+from sb3_gae.gae_trpo.critic import TrustRegionCritic, _sigma2
 from sb3_gae.gae_trpo.policies import CnnPolicy, MlpPolicy, MultiInputPolicy
 
 SelfGAETRPO = TypeVar("SelfGAETRPO", bound="GAETRPO")
+
+#: the constructor's arguments that GAETRPO stores as attributes of the same name (the class annotates each)
+_OPTIONS = (
+    "vf_lambda",
+    "advantage_estimator",
+    "normalize_advantage",
+    "fast_rollouts",
+    "target_kl",
+    "cg_max_steps",
+    "cg_damping",
+    "line_search_shrinking_factor",
+    "line_search_max_iter",
+    "sub_sampling_factor",
+    "curvature_sub_sampling_factor",
+    "vf_optimizer",
+    "vf_target_kl",
+    "vf_cg_max_steps",
+    "vf_cg_damping",
+    "vf_steps",
+    "vf_lbfgs_max_iter",
+    "batch_size",
+    "n_critic_updates",
+)
 
 
 # Paper §6.2: two hidden layers of 50 ReLU units, no parameter shared between policy and value function.
@@ -46,18 +67,6 @@ PAPER_POLICY_KWARGS: dict[str, Any] = {
     "activation_fn": nn.ReLU,
     "share_features_extractor": False,
 }
-
-
-def _sigma2(values_old: th.Tensor, targets: th.Tensor) -> float:
-    """σ² of Eq. 26, (1/N) Σ (V_φold(s_n) − V̂_n)², in float64; an error if it does not fit float32's range."""
-    with th.no_grad():
-        sigma2 = float(th.mean((values_old.double() - targets.double()) ** 2))
-    if not sigma2 <= float(th.finfo(th.float32).max):
-        raise NonFiniteError(
-            f"σ² of the value step is {sigma2!r}: the value targets are too large for float32 "
-            "(rescale the rewards, e.g. with VecNormalize). Training stopped before the value step."
-        )
-    return sigma2
 
 
 @contextlib.contextmanager
@@ -78,7 +87,7 @@ def _collection_threads(env: VecEnv) -> Iterator[None]:
         th.set_num_threads(threads)
 
 
-class GAETRPO(OnPolicyAlgorithm):
+class GAETRPO(TrustRegionCritic, OnPolicyAlgorithm):
     """
     Trust Region Policy Optimization with Generalized Advantage Estimation and a trust-region value critic
     (GAE-TRPO)
@@ -154,6 +163,19 @@ class GAETRPO(OnPolicyAlgorithm):
     :param _init_setup_model: Whether or not to build the network at the creation of the instance
     """
 
+    # the advantages and value targets (Eq. 16, 25), the collector, the policy step (§6.1), both line searches
+    vf_lambda: float
+    advantage_estimator: str
+    normalize_advantage: bool
+    fast_rollouts: bool
+    target_kl: float
+    cg_max_steps: int
+    cg_damping: float
+    line_search_shrinking_factor: float
+    line_search_max_iter: int
+    sub_sampling_factor: int
+    curvature_sub_sampling_factor: int
+
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         "MlpPolicy": MlpPolicy,
         "CnnPolicy": CnnPolicy,
@@ -203,6 +225,8 @@ class GAETRPO(OnPolicyAlgorithm):
         vf_target_kl, vf_cg_max_steps, vf_cg_damping, vf_steps, batch_size, n_critic_updates = critic_options(
             vf_optimizer, vf_target_kl, vf_cg_max_steps, vf_cg_damping, vf_steps, batch_size, n_critic_updates
         )
+        arguments = locals()
+        options = {name: arguments[name] for name in _OPTIONS}  # the critic's with their defaults filled in
         super().__init__(
             policy,
             env,
@@ -227,17 +251,10 @@ class GAETRPO(OnPolicyAlgorithm):
             _init_setup_model=False,
             supported_action_spaces=(spaces.Box, spaces.Discrete, spaces.MultiDiscrete, spaces.MultiBinary),
         )
-        # the advantages and value targets (Eq. 16, 25), the collector, the policy step (§6.1), both line searches
-        self.vf_lambda, self.advantage_estimator = vf_lambda, advantage_estimator
-        self.normalize_advantage, self.fast_rollouts = normalize_advantage, fast_rollouts
-        self.target_kl, self.cg_max_steps, self.cg_damping = target_kl, cg_max_steps, cg_damping
-        self.line_search_shrinking_factor, self.line_search_max_iter = line_search_shrinking_factor, line_search_max_iter
-        self.sub_sampling_factor, self.curvature_sub_sampling_factor = sub_sampling_factor, curvature_sub_sampling_factor
-        # the critic (Eq. 26, or the Adam / L-BFGS regressions)
-        self.vf_optimizer, self.vf_target_kl, self.vf_cg_max_steps = vf_optimizer, vf_target_kl, vf_cg_max_steps
-        self.vf_cg_damping, self.vf_steps, self.vf_lbfgs_max_iter = vf_cg_damping, vf_steps, vf_lbfgs_max_iter
-        self.batch_size, self.n_critic_updates = batch_size, n_critic_updates
-        self.policy_step_failures = self.vf_step_failures = 0
+        for name, value in options.items():
+            setattr(self, name, value)
+        self.policy_step_failures = 0
+        self.vf_step_failures = 0
         if _init_setup_model:
             self._setup_model()
 
@@ -353,123 +370,6 @@ class GAETRPO(OnPolicyAlgorithm):
             line_search_max_iter=self.line_search_max_iter,
         )
 
-    # ------------------------------------------------------------------ value step (§5, Eq. 26)
-    def _value_step(
-        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor
-    ) -> tuple[TrustRegionResult, float]:
-        """
-        ``vf_steps`` steps of Eq. 26 with V_old's σ², each from where the last ended (its V_φold), up to the first
-        rejected one. :return: one result for them all (constraint: the whole move from V_old), and σ²
-        """
-        sigma2 = _sigma2(values_old, targets)
-        steps = [self._constrained_value_step(observations, targets, values_old, sigma2)]
-        while steps[-1].accepted and len(steps) < self.vf_steps:
-            with th.no_grad():
-                anchor = self.policy.predict_values(observations).flatten()
-            steps.append(self._constrained_value_step(observations, targets, anchor, sigma2))
-        accepted = [result for result in steps if result.accepted]
-        self.logger.record("train/vf_steps_taken", len(accepted))
-        if self.vf_steps == 1:
-            return steps[0], sigma2
-        first, last = steps[0], (accepted or steps)[-1]
-        with th.no_grad():
-            moved = float(th.mean((self.policy.predict_values(observations).flatten() - values_old) ** 2)) / (2 * sigma2)
-        combined = TrustRegionResult(
-            first.accepted, first.reason, first.objective_before, last.objective_after, moved if accepted else 0.0,
-            sum(r.line_search_steps for r in steps), last.step_fraction, last.cg_residual,
-            sum(r.cg_iterations for r in steps), last.quadratic_constraint, first.detail,
-        )  # fmt: skip
-        return combined, sigma2
-
-    def _constrained_value_step(
-        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor, sigma2: float
-    ) -> TrustRegionResult:
-        """One step of Eq. 26 from the current parameters: V_φold = ``values_old``, σ² given."""
-        params = self._critic_params
-        # one forward pass for the loss where the step starts (σ² itself unless a shared features extractor moved
-        # with the policy) and for the gradient
-        values = self.policy.predict_values(observations).flatten()
-        with th.no_grad():
-            loss_before = float(th.mean((values.detach().double() - targets.double()) ** 2))
-        if not sigma2 > 1e-12 * max(1.0, float(th.mean(targets.double() ** 2))):
-            return TrustRegionResult(False, "sigma2_zero", -loss_before, -loss_before, 0.0, 0, 0.0, 0.0, 0, float("nan"))
-
-        targets64 = targets.double()
-        # the line search calls negative_loss() then constraint() at each trial point: one forward pass serves both
-        trial: list[th.Tensor] = []
-
-        def negative_loss() -> th.Tensor:  # in float64, as loss_before
-            trial[:] = [self.policy.predict_values(observations).flatten()]
-            return -th.mean((trial[0].double() - targets64) ** 2)
-
-        def constraint() -> th.Tensor:
-            trial_values = trial.pop() if trial else self.policy.predict_values(observations).flatten()
-            return th.mean((trial_values - values_old) ** 2) / (2.0 * sigma2)
-
-        k = self.curvature_sub_sampling_factor
-        curvature_observations = observations if k == 1 else every_kth(observations, k)  # k > 1: every k-th state
-        # k == 1: the Gauss–Newton products differentiate this graph again
-        gradient = flat_grad(-th.mean((values - targets) ** 2), params, retain_graph=k == 1)
-        if k > 1:
-            values = self.policy.predict_values(curvature_observations).flatten()
-        gauss_newton_product = gauss_newton_product_fn(values, params, sigma2, self.vf_cg_damping)
-
-        return trust_region_step(
-            params,
-            gradient.detach(),
-            gauss_newton_product,
-            objective_fn=negative_loss,
-            constraint_fn=constraint,
-            max_constraint=self.vf_target_kl,
-            objective_before=-loss_before,
-            cg_max_steps=self.vf_cg_max_steps,
-            line_search_shrinking_factor=self.line_search_shrinking_factor,
-            line_search_max_iter=self.line_search_max_iter,
-            # the loss is quadratic in V: its Gauss–Newton Hessian is 2σ² H (Eq. 26's curvature)
-            objective_curvature_scale=2.0 * sigma2,
-        )
-
-    def _regression_value_step(
-        self, observations: th.Tensor | dict[str, th.Tensor], targets: th.Tensor, values_old: th.Tensor
-    ) -> tuple[TrustRegionResult, float]:
-        """The usual critics: Adam minibatch regression (sb3-contrib TRPO) or full-batch L-BFGS, no trust region."""
-        params = self._critic_params
-        actor_ids = {id(p) for p in self._actor_params}
-        sigma2 = _sigma2(values_old, targets)
-
-        def loss_fn() -> th.Tensor:
-            return th.mean((self.policy.predict_values(observations).flatten() - targets) ** 2)
-
-        if self.vf_optimizer == "adam":
-            for _ in range(self.n_critic_updates):
-                for batch in self.rollout_buffer.get(self.batch_size):
-                    loss = th.mean((self.policy.predict_values(batch.observations).flatten() - batch.returns) ** 2)
-                    self.policy.optimizer.zero_grad()
-                    loss.backward()
-                    for param in self.policy.parameters():
-                        if id(param) in actor_ids:
-                            param.grad = None  # only value parameters move
-                    self.policy.optimizer.step()
-        else:
-            optimizer = th.optim.LBFGS(params, max_iter=self.vf_lbfgs_max_iter, line_search_fn="strong_wolfe")
-
-            def closure() -> th.Tensor:
-                optimizer.zero_grad()
-                loss = loss_fn()
-                loss.backward()
-                return loss
-
-            optimizer.step(closure)
-            for param in self.policy.parameters():
-                param.grad = None
-        with th.no_grad():
-            loss_after = float(loss_fn())
-            constraint = float(th.mean((self.policy.predict_values(observations).flatten() - values_old) ** 2)) / (
-                2.0 * max(sigma2, 1e-12)
-            )
-        # accepted, no line search, no CG
-        return TrustRegionResult(True, self.vf_optimizer, -sigma2, -loss_after, constraint, 0, 1.0, nan, 0, nan), sigma2
-
     def train(self) -> None:
         """
         One policy iteration on the collected batch: the TRPO policy step, then the trust-region value step.
@@ -477,7 +377,8 @@ class GAETRPO(OnPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         buffer = self.rollout_buffer
-        check_rollout_outputs(buffer)  # any buffer class: rewards, advantages and targets finite in float32
+        if not isinstance(buffer, _LambdaReturnMixin):  # the λ-return buffer checked its own when it computed them
+            check_rollout_outputs(buffer)  # another buffer class: advantages and targets finite in float32
         data: RolloutBufferSamples = next(buffer.get(batch_size=None))  # type: ignore[assignment]
         if self.advantage_estimator != "no_value_function":
             _sigma2(data.old_values, data.returns)  # raises before either step if σ² overflows float32
@@ -506,7 +407,8 @@ class GAETRPO(OnPolicyAlgorithm):
 
         explained_var = explained_variance(buffer.values.flatten(), buffer.returns.flatten())
         if self.advantage_estimator == "no_value_function":
-            value_result, sigma2 = None, float("nan")
+            value_result = None
+            sigma2 = float("nan")
             explained_var_after = explained_var
         else:
             # V_φold and σ² of Eq. 26 from the rollout, before either step: with a shared features extractor the
@@ -524,8 +426,19 @@ class GAETRPO(OnPolicyAlgorithm):
             explained_var_after = explained_variance(values_after, data.returns.cpu().numpy())
 
         self._n_updates += 1
+        self._record_train(policy_result, value_result, sigma2, explained_var, explained_var_after, raw_advantages)
+
+    def _record_train(
+        self,
+        policy_result: TrustRegionResult,
+        value_result: TrustRegionResult | None,
+        sigma2: float,
+        explained_var: float,
+        explained_var_after: float,
+        raw_advantages: th.Tensor,
+    ) -> None:
+        """The iteration's ``train/`` keys: sb3-contrib TRPO's first, so that TRPO dashboards keep working."""
         record = self.logger.record
-        # sb3-contrib TRPO's keys first, so TRPO dashboards keep working
         record("train/policy_objective", policy_result.objective_after)
         record("train/kl_divergence_loss", policy_result.constraint)
         record("train/is_line_search_success", float(policy_result.accepted))

@@ -23,8 +23,16 @@ def _hidden_activations(policy: nn.Module) -> list[type]:
 
 
 # written out by hand, not read from the package's table
-NAMED = [("tanh", nn.Tanh), ("relu", nn.ReLU), ("ReLU", nn.ReLU), ("leaky_relu", nn.LeakyReLU), ("nn.ELU", nn.ELU),
-         ("SiLU", nn.SiLU), ("softplus", nn.Softplus), (nn.GELU, nn.GELU)]  # fmt: skip
+NAMED = [
+    ("tanh", nn.Tanh),
+    ("relu", nn.ReLU),
+    ("ReLU", nn.ReLU),
+    ("leaky_relu", nn.LeakyReLU),
+    ("nn.ELU", nn.ELU),
+    ("SiLU", nn.SiLU),
+    ("softplus", nn.Softplus),
+    (nn.GELU, nn.GELU),
+]
 
 
 @pytest.mark.parametrize(("name", "expected"), NAMED)
@@ -83,8 +91,9 @@ def test_zoo_entry_from_a_sweep_grid_names_the_activation(tmp_path, algo, cls):
     from sb3_gae.zoo import register
 
     register()
-    cell = Cell(ENV, "tanh", algo, {"n_steps": 64, "policy_kwargs": {"net_arch": NET, "activation_fn": "tanh"}}, 0,
-                128, None, {}, {})  # fmt: skip
+    cell = Cell(
+        ENV, "tanh", algo, {"n_steps": 64, "policy_kwargs": {"net_arch": NET, "activation_fn": "tanh"}}, 0, 128, None, {}, {}
+    )
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({ENV: zoo_entry(cell)}))
     manager = ResumableExperimentManager(

@@ -180,11 +180,34 @@ def test_optimize_with_storage(tmp_path, storage, runners, trials_each):
     for _ in range(runners):
         check(
             sb3_gae(
-                "train", "--env", "CartPole-v1", "-optimize", "--n-trials", trials_each, "--storage", url,
-                "--study-name", "shared", "-n", 256, "--n-evaluations", 1, "--eval-episodes", 1,
-                "--sampler", "random", "--seed", 7, "--pruner", "none", "--no-optim-plots", "-f", "logs", cwd=tmp_path,
+                "train",
+                "--env",
+                "CartPole-v1",
+                "-optimize",
+                "--n-trials",
+                trials_each,
+                "--storage",
+                url,
+                "--study-name",
+                "shared",
+                "-n",
+                256,
+                "--n-evaluations",
+                1,
+                "--eval-episodes",
+                1,
+                "--sampler",
+                "random",
+                "--seed",
+                7,
+                "--pruner",
+                "none",
+                "--no-optim-plots",
+                "-f",
+                "logs",
+                cwd=tmp_path,
             )
-        )  # fmt: skip
+        )
     study = optuna.load_study(study_name="shared", storage=handle)
     assert len(study.trials) == runners * trials_each
     assert all(trial.state == optuna.trial.TrialState.COMPLETE for trial in study.trials)

@@ -359,9 +359,14 @@ def test_per_state_kl_sums_over_action_dimensions(action_dims):
 def test_one_forward_pass_per_line_search_point(monkeypatch, line_search_shrinking_factor):
     """train(): each trial point of both line searches costs one forward pass of its network (was two)."""
     model = GAETRPO(
-        "MlpPolicy", "Pendulum-v1", n_steps=128, seed=0, target_kl=1.0, vf_target_kl=1.0,
+        "MlpPolicy",
+        "Pendulum-v1",
+        n_steps=128,
+        seed=0,
+        target_kl=1.0,
+        vf_target_kl=1.0,
         line_search_shrinking_factor=line_search_shrinking_factor,
-    )  # fmt: skip
+    )
     model.learn(128)
     policy = model.policy
     calls = {"get_distribution": 0, "predict_values": 0}

@@ -17,9 +17,16 @@ LINEAR_V = {"net_arch": {"pi": [8], "vf": []}}  # no hidden layer: V(s) = w·s +
 def linear_critic(vf_steps: int, eps: float) -> tuple[GAETRPO, th.Tensor, th.Tensor, list]:
     """A linear critic, a fixed batch with noisy linear targets, and a record of every step the value step takes."""
     model = GAETRPO(
-        "MlpPolicy", Box3Env(), n_steps=64, seed=0, vf_steps=vf_steps, vf_target_kl=eps, vf_cg_damping=0.0,
-        vf_cg_max_steps=10, policy_kwargs=LINEAR_V,
-    )  # fmt: skip
+        "MlpPolicy",
+        Box3Env(),
+        n_steps=64,
+        seed=0,
+        vf_steps=vf_steps,
+        vf_target_kl=eps,
+        vf_cg_damping=0.0,
+        vf_cg_max_steps=10,
+        policy_kwargs=LINEAR_V,
+    )
     model.set_logger(configure(None, []))
     generator = th.Generator().manual_seed(0)
     obs = th.rand(N, 3, generator=generator) * 2 - 1

@@ -21,10 +21,23 @@ __all__ = ["ACTIVATIONS", "activation_class", "actor_critic_parameters", "every_
 ACTIVATIONS: dict[str, type[nn.Module]] = {
     cls.__name__.lower(): cls
     for cls in (
-        nn.CELU, nn.ELU, nn.GELU, nn.Hardswish, nn.Hardtanh, nn.LeakyReLU, nn.Mish, nn.ReLU, nn.ReLU6, nn.SELU,
-        nn.SiLU, nn.Sigmoid, nn.Softplus, nn.Softsign, nn.Tanh,
+        nn.CELU,
+        nn.ELU,
+        nn.GELU,
+        nn.Hardswish,
+        nn.Hardtanh,
+        nn.LeakyReLU,
+        nn.Mish,
+        nn.ReLU,
+        nn.ReLU6,
+        nn.SELU,
+        nn.SiLU,
+        nn.Sigmoid,
+        nn.Softplus,
+        nn.Softsign,
+        nn.Tanh,
     )
-}  # fmt: skip
+}
 
 
 def activation_class(value: Any, name: str = "activation_fn") -> type[nn.Module]:

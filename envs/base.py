@@ -8,12 +8,14 @@ with v_x the robot's centre-of-mass velocity along x, τ the joint torques (gear
 contact force on the feet (block ends for TARS) in excess of the robot's weight (our reading of the
 paper's "quadratic costs on foot impacts") and r_alive a constant. Each term is a keyword argument
 of the concrete environments, and each is returned in ``info``. The terms are computed by
-:func:`gae_envs.terms.compute_step` from MuJoCo's sensors, the same code the batched env runs.
+:func:`gae_envs.terms.compute_step` from MuJoCo's sensors. The single env steps as a batch of one
+(:class:`gae_envs.worlds.Worlds`): the same ``mujoco.rollout`` call and the same code after it as the batched env.
 """
 
 from __future__ import annotations
 
 import copy
+import inspect
 import os
 import pickle
 from typing import Any, ClassVar
@@ -22,21 +24,14 @@ import mujoco
 import numpy as np
 from gymnasium.envs.mujoco import MujocoEnv
 from gymnasium.spaces import Box
+from gymnasium.utils import EzPickle
 from numpy.typing import NDArray
 
-from . import physics
-from .terms import Coefficients, SensorLayout, StepTerms, colliding_body_geoms, sample_reset_state, validate_env_kwargs
+from .terms import SensorLayout, colliding_body_geoms, sample_reset_state, validate_env_kwargs
+from .worlds import _FULLPHYSICS, FLOAT_INFO_KEYS, INSTABILITY_WARNINGS, Worlds
 
 ASSETS_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "assets")
 
-# MuJoCo's own instability reports: a NaN, inf or huge (> mjMAXVAL) value in qpos, qvel or qacc.
-# MuJoCo resets mjData to the model's default pose when it raises one (auto-reset), so the state
-# stays finite, but the episode is over.
-_BADQPOS = int(mujoco.mjtWarning.mjWARN_BADQPOS)
-_BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQVEL)
-_BADQACC = int(mujoco.mjtWarning.mjWARN_BADQACC)
-#: the three counters, consecutive in mjtWarning: one slice of ``data.warning.number`` (one ``tolist()`` a step)
-INSTABILITY_WARNINGS = slice(_BADQPOS, _BADQACC + 1)
 _QPOS_QVEL = int(mujoco.mjtState.mjSTATE_QPOS) | int(mujoco.mjtState.mjSTATE_QVEL)  # qpos then qvel
 
 
@@ -45,11 +40,13 @@ def asset_path(file_name: str) -> str:
     return os.path.join(ASSETS_DIR, file_name)
 
 
-class GaeLocomotionEnv(MujocoEnv):
+class GaeLocomotionEnv(MujocoEnv, EzPickle):
     """Base class of ``GaeHumanoid`` and ``GaeTARS``; not registered itself.
 
-    Subclasses set :attr:`root_body` and call :meth:`__init__` with their coefficients; their MJCF declares
-    the sensors :class:`gae_envs.terms.SensorLayout` reads. The observation is the full MuJoCo state
+    A robot (a subclass) sets :attr:`root_body`, :attr:`model_file` and :attr:`defaults` (the keyword arguments
+    whose defaults are its own; None below: the robot's); its MJCF declares the sensors
+    :class:`gae_envs.terms.SensorLayout` reads. Every argument is passed to ``EzPickle`` by keyword (``pickle`` and
+    :func:`copy.deepcopy` rebuild the env from them). The observation is the full MuJoCo state
     ``concatenate([qpos, qvel])``, as in the paper's state dimensions.
 
     :param xml_file: absolute path of the MJCF model
@@ -59,8 +56,8 @@ class GaeLocomotionEnv(MujocoEnv):
     :param impact_cost_weight: weight of the squared foot impact force ``e²`` (N²), >= 0
     :param alive_reward: constant reward for every step whose resulting state is not terminal, >= 0
     :param fall_threshold: the episode terminates when the root's height falls below this (m), >= 0
-    :param terminate_when_fallen: whether falling terminates the episode
-    :param reset_noise_scale: half-width of the uniform reset noise around the reference state, >= 0
+    :param terminate_when_fallen: whether falling terminates the episode (default True)
+    :param reset_noise_scale: half-width of the uniform reset noise around the reference state, >= 0 (default 0.02)
     :param exclude_current_positions_from_observation: leave the root's x-y position (``qpos[0:2]``) out of the
         observation, as Gymnasium's MuJoCo tasks do by default; ``False`` (the default) observes the full state,
         the paper's state dimensions. ``info`` has ``x_position`` either way.
@@ -76,41 +73,66 @@ class GaeLocomotionEnv(MujocoEnv):
     #: name of the free-floating root body
     root_body: ClassVar[str] = ""
 
+    #: the robot's model, in ``gae_envs/assets`` (the default of ``xml_file``)
+    model_file: ClassVar[str] = ""
+    #: the robot's own defaults of the keyword arguments (``ctrl_cost_weight``, ``fall_threshold``, ...): a subclass's
+    #: ``__init__`` is this one with these defaults in its signature (see :meth:`__init_subclass__`)
+    defaults: ClassVar[dict[str, Any]] = {}
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Give a robot its ``__init__``: :class:`GaeLocomotionEnv`'s, whose signature shows the robot's defaults
+        (``xml_file`` from :attr:`model_file`, the rest from :attr:`defaults`) and which fills them in."""
+        super().__init_subclass__(**kwargs)
+        signature = inspect.signature(GaeLocomotionEnv.__init__)
+        defaults = {"xml_file": asset_path(cls.model_file), **cls.defaults}
+        unknown = set(defaults) - set(signature.parameters)
+        if unknown:
+            raise TypeError(f"{cls.__name__}.defaults names no keyword argument of GaeLocomotionEnv: {sorted(unknown)}")
+        robot = signature.replace(
+            parameters=[p.replace(default=defaults.get(p.name, p.default)) for p in signature.parameters.values()]
+        )
+
+        def __init__(self: GaeLocomotionEnv, *args: Any, **keywords: Any) -> None:
+            bound = robot.bind(self, *args, **keywords)
+            bound.apply_defaults()
+            GaeLocomotionEnv.__init__(*bound.args, **bound.kwargs)
+
+        __init__.__doc__ = f"``{cls.__name__}``: the keyword arguments of the env card (Arguments)."
+        __init__.__qualname__ = f"{cls.__qualname__}.__init__"
+        setattr(__init__, "__signature__", robot)  # noqa: B010 (functions have no declared __signature__)
+        setattr(cls, "__init__", __init__)  # noqa: B010 (mypy: a method cannot be assigned)
+
     def __init__(
         self,
-        xml_file: str,
-        frame_skip: int,
-        forward_reward_weight: float,
-        ctrl_cost_weight: float,
-        impact_cost_weight: float,
-        alive_reward: float,
-        fall_threshold: float,
-        terminate_when_fallen: bool,
-        reset_noise_scale: float,
+        xml_file: str | None = None,
+        frame_skip: int = 2,
+        forward_reward_weight: float = 1.0,
+        ctrl_cost_weight: float | None = None,
+        impact_cost_weight: float = 1e-5,
+        alive_reward: float | None = None,
+        fall_threshold: float | None = None,
+        terminate_when_fallen: bool = True,
+        reset_noise_scale: float = 0.02,
         exclude_current_positions_from_observation: bool = False,
         camera_name: str | None = "track",
         **kwargs: Any,
     ) -> None:
-        validate_env_kwargs(
+        keywords: dict[str, Any] = dict(
             frame_skip=frame_skip,
             forward_reward_weight=forward_reward_weight,
             ctrl_cost_weight=ctrl_cost_weight,
             impact_cost_weight=impact_cost_weight,
             alive_reward=alive_reward,
             fall_threshold=fall_threshold,
-            reset_noise_scale=reset_noise_scale,
             terminate_when_fallen=terminate_when_fallen,
+            reset_noise_scale=reset_noise_scale,
             exclude_current_positions_from_observation=exclude_current_positions_from_observation,
         )
-        #: the reward coefficients and the fall criterion
-        self.coefs = Coefficients(
-            forward_reward_weight=float(forward_reward_weight),
-            ctrl_cost_weight=float(ctrl_cost_weight),
-            impact_cost_weight=float(impact_cost_weight),
-            alive_reward=float(alive_reward),
-            fall_threshold=float(fall_threshold),
-            terminate_when_fallen=bool(terminate_when_fallen),
-        )
+        if xml_file is None:
+            xml_file = asset_path(self.model_file)
+        EzPickle.__init__(self, xml_file=xml_file, camera_name=camera_name, **keywords, **kwargs)
+        #: the reward coefficients and the fall criterion (validated: ``ValueError`` naming a bad keyword)
+        self.coefs = validate_env_kwargs(**keywords)
         #: half-width of the uniform reset noise
         self.reset_noise_scale = float(reset_noise_scale)
         #: where the observation starts in the state ``[qpos, qvel]``: 2 without the root's x-y position, else 0
@@ -138,22 +160,19 @@ class GaeLocomotionEnv(MujocoEnv):
         self._floor_id = self.model.geom("floor").id
         self._body_geoms = colliding_body_geoms(self.model)
         self._scratch = mujoco.MjData(self.model)  # kinematics of the reset pose
-        # the step's buffers (a batch of one), filled in place: the record compute_step reads (its rows are
-        # views: the sensors after each substep, the action, the state after the step) and the outputs
-        self._terms = StepTerms(1, frame_skip, self.layout)
-        self._substep_sensors = list(self._terms.sensordata[0])
-        self._action = self._terms.action[0]
-        self._state = self._terms.state[0]
-        self._caller_unstable = self._terms.caller_unstable
+        #: the step: a batch of one world, stepped by ``mujoco.rollout`` on this env's own ``MjData``
+        self._worlds = Worlds(self.model, 1, frame_skip, self.layout, data=[self.data])
+        self._action = self._worlds.action[0]
         self._action_shape = (self.model.nu,)
-        self._control_dt = self.dt
-        self._half_timestep = 0.5 * self.model.opt.timestep
-        self._last_finite_state = np.concatenate([self.data.qpos, self.data.qvel])  # [qpos, qvel], not the caller's
+        self._info = np.zeros((len(FLOAT_INFO_KEYS), 1))
+        self._unstable = np.zeros(1, dtype=bool)
+        self._counters = self.data.warning.number[INSTABILITY_WARNINGS]
+        self._last_finite_state = self._worlds.finite_state[0]  # [qpos, qvel], not the caller's
+        mujoco.mj_getState(self.model, self.data, self._last_finite_state, _QPOS_QVEL)
         self._observation = self._last_finite_state[self.observation_start :]
-        self._terms.set_coefficients(self.coefs)
         self._episode_steps = 0  # steps since the last reset (named in a MuJoCo error)
-        #: the compiled step and MuJoCo's instability count at the end of the last step or reset
-        self._binding = physics.Binding(self.model, self.data, self._control_dt, self._terms, self._last_finite_state)
+        self._seen = 0  # MuJoCo's instability count at the end of the last step or reset
+        self._mark_counters()
 
     # ------------------------------------------------------------------ state
 
@@ -173,38 +192,27 @@ class GaeLocomotionEnv(MujocoEnv):
         model, data = self.model, self.data
         if getattr(action, "shape", None) != self._action_shape and np.shape(action) != self._action_shape:
             raise ValueError(f"Action dimension mismatch. Expected {self._action_shape}, found {np.shape(action)}")
+        worlds = self._worlds
         self._action[:] = action
-        terms = self._terms
-        binding = self._binding
-        if terms._coefs is not self.coefs:  # new coefficients
-            terms.set_coefficients(self.coefs)
         self._episode_steps += 1
-        if physics.COMPILED_STEP:  # opt-in: a MuJoCo error here ends the process (gae_envs.physics)
-            binding.step()
-        else:
-            try:
-                self._python_physics(model, data)
-            except mujoco.FatalError as error:
-                raise self.mujoco_error(error) from error
-            binding.finish()
-        forward, ctrl, impact, alive, cost, x_velocity, x_position, root_height, _, unstable, terminated = (
-            binding.report.tolist()
-        )
-        info = {
-            "reward_forward": forward,
-            "reward_ctrl": ctrl,
-            "reward_impact": impact,
-            "reward_alive": alive,
-            "cost": cost,
-            "x_velocity": x_velocity,
-            "x_position": x_position,
-            "root_height": root_height,
-            "unstable": unstable == 1.0,
-        }
+        # an instability raised since the last step or reset (e.g. by set_state's mj_forward, after which MuJoCo
+        # has already auto-reset) flags this step: the rollout clears the counters when it starts the world
+        pending = self._count() > self._seen
+        mujoco.mj_getState(model, data, worlds.state[0], _FULLPHYSICS)
+        worlds.controls()
+        try:
+            worlds.rollout(1)
+        except mujoco.FatalError as error:
+            raise self.mujoco_error(error) from error
+        self._mark_counters()
+        worlds.warned[0] = pending or self._seen > 0
+        worlds.finish(self.coefs, 0, self._info, self._unstable)
+        info: dict[str, Any] = dict(zip(FLOAT_INFO_KEYS, self._info[:, 0].tolist(), strict=True))
+        info["unstable"] = bool(self._unstable[0])
         if self.render_mode == "human":
             self.render()
         # the observation is a copy (the caller may modify it); truncation is left to gym.make's TimeLimit
-        return self._observation.copy(), terms.reward[0], terminated == 1.0, False, info
+        return self._observation.copy(), worlds.rewards[0], bool(worlds.terminations[0]), False, info
 
     def mujoco_error(self, error: mujoco.FatalError) -> mujoco.FatalError:
         """MuJoCo's ``error`` in this env's step, as ``mujoco.FatalError`` naming the env, its model file and the step."""
@@ -212,23 +220,13 @@ class GaeLocomotionEnv(MujocoEnv):
         where = f"{name} ({type(self).__name__} on {self.fullpath}), step {self._episode_steps} of the episode"
         return mujoco.FatalError(f"{where}: MuJoCo error: {error}")
 
-    def _python_physics(self, model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        """What :meth:`gae_envs.physics.Binding.step` does before :meth:`~gae_envs.physics.Binding.finish`, from Python."""
-        # compared with the count at the end of the last step/reset, so that an instability raised in
-        # between (e.g. by set_state's mj_forward, after which MuJoCo has already auto-reset) is caught too
-        warnings_before = self._binding.seen
-        time_before = data.time
-        np.copyto(data.ctrl, self._action)  # MuJoCo clamps to ctrlrange [-1, 1]; terms.py flags a non-finite action
-        for sensors in self._substep_sensors:
-            mujoco.mj_step(model, data)
-            np.copyto(sensors, data.sensordata)
-        mujoco.mj_getState(model, data, self._state, _QPOS_QVEL)
-        # an auto-reset puts time back to 0 (both paths check this); the warning counters catch the rest
-        seen = self._binding.count()
-        self._binding.seen = seen
-        self._caller_unstable[0] = seen > warnings_before or (
-            abs(data.time - time_before - self._control_dt) > self._half_timestep
-        )
+    def _count(self) -> int:
+        """MuJoCo's bad-qpos, bad-qvel and bad-qacc warning counts now, summed."""
+        return sum(self._counters.tolist())
+
+    def _mark_counters(self) -> None:
+        """Remember MuJoCo's instability count now: a later rise means the world went unstable."""
+        self._seen = self._count()
 
     def __deepcopy__(self, memo: dict[int, Any]) -> GaeLocomotionEnv:
         """A copy in the same state: a new env from the same arguments, with this one's MuJoCo state and generator.
@@ -247,7 +245,7 @@ class GaeLocomotionEnv(MujocoEnv):
         mujoco.mj_forward(new.model, new.data)
         new._last_finite_state[:] = self._last_finite_state
         new._episode_steps = self._episode_steps
-        new._binding.mark_counters()  # the copy's own (fresh) MuJoCo counters
+        new._mark_counters()  # the copy's own (fresh) MuJoCo counters
         if self._np_random is not None:
             new._np_random = copy.deepcopy(self._np_random, memo)
             new._np_random_seed = self._np_random_seed
@@ -267,7 +265,7 @@ class GaeLocomotionEnv(MujocoEnv):
         )
         self.set_state(qpos, qvel)
         mujoco.mj_getState(self.model, self.data, self._last_finite_state, _QPOS_QVEL)
-        self._binding.mark_counters()
+        self._mark_counters()
         self._episode_steps = 0
         return self._last_finite_state[self.observation_start :].copy()
 

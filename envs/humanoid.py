@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from gymnasium.utils import EzPickle
-
-from .base import GaeLocomotionEnv, asset_path
+from .base import GaeLocomotionEnv
 
 __all__ = ["GaeHumanoidEnv"]
 
 
-class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
+class GaeHumanoidEnv(GaeLocomotionEnv):
     r"""
     ## Description
     The 3D humanoid walking task of the GAE paper (Schulman et al., "High-Dimensional
@@ -164,7 +160,8 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     | `**kwargs`              |       |                    | ``render_mode``, ``width``, ``height``, ``camera_id``   |
 
     Every number must be finite and ≥ 0, and ``frame_skip`` an integer ≥ 1 (``ValueError`` naming the
-    argument otherwise: :func:`gae_envs.terms.validate_env_kwargs`).
+    argument otherwise: :class:`gae_envs.terms.RewardCoefficients` for the reward coefficients and the fall
+    criterion, :func:`gae_envs.terms.validate_env_kwargs` for the rest).
 
     ## Version History
     * v0 (sb3-gae 0.1, unreleased; changed in place, second time): alive bonus 2.0 (was 1.0, under which two
@@ -179,35 +176,5 @@ class GaeHumanoidEnv(GaeLocomotionEnv, EzPickle):
     """
 
     root_body = "torso"
-
-    def __init__(
-        self,
-        xml_file: str = asset_path("gae_humanoid.xml"),
-        frame_skip: int = 2,
-        forward_reward_weight: float = 1.0,
-        ctrl_cost_weight: float = 1e-5,
-        impact_cost_weight: float = 1e-5,
-        alive_reward: float = 2.0,
-        fall_threshold: float = 0.8,
-        terminate_when_fallen: bool = True,
-        reset_noise_scale: float = 0.02,
-        exclude_current_positions_from_observation: bool = False,
-        camera_name: str | None = "track",
-        **kwargs: Any,
-    ) -> None:
-        # every argument by keyword, once for pickling (EzPickle) and once for the env itself
-        params: dict[str, Any] = dict(
-            xml_file=xml_file,
-            frame_skip=frame_skip,
-            forward_reward_weight=forward_reward_weight,
-            ctrl_cost_weight=ctrl_cost_weight,
-            impact_cost_weight=impact_cost_weight,
-            alive_reward=alive_reward,
-            fall_threshold=fall_threshold,
-            terminate_when_fallen=terminate_when_fallen,
-            reset_noise_scale=reset_noise_scale,
-            exclude_current_positions_from_observation=exclude_current_positions_from_observation,
-            camera_name=camera_name,
-        )
-        EzPickle.__init__(self, **params, **kwargs)
-        GaeLocomotionEnv.__init__(self, **params, **kwargs)
+    model_file = "gae_humanoid.xml"
+    defaults = {"ctrl_cost_weight": 1e-5, "alive_reward": 2.0, "fall_threshold": 0.8}  # noqa: RUF012 (read once, by GaeLocomotionEnv.__init_subclass__)

@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from gymnasium.utils import EzPickle
-
-from .base import GaeLocomotionEnv, asset_path
+from .base import GaeLocomotionEnv
 
 __all__ = ["GaeTARSEnv"]
 
 
-class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
+class GaeTARSEnv(GaeLocomotionEnv):
     r"""
     ## Description
     The non-humanoid walking task of the GAE paper (Schulman et al., "High-Dimensional
@@ -122,20 +118,18 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     | Parameter               | Type  | Default            | Description                                             |
     |-------------------------|-------|--------------------|---------------------------------------------------------|
     | `xml_file`              | str   | bundled model      | absolute path of the MJCF model                         |
-    | `frame_skip`            | int   | 2                  | MuJoCo steps (0.005 s) per step: control step 0.01 s    |
     | `forward_reward_weight` | float | 1.0                | weight of the centre-of-mass x velocity                 |
     | `ctrl_cost_weight`      | float | 1e-6               | weight of ‖τ‖² (N² m²)                                  |
     | `impact_cost_weight`    | float | 1e-5               | weight of e² (N²), e the block force above the weight   |
     | `alive_reward`          | float | 1.0                | reward per non-terminal step                            |
     | `fall_threshold`        | float | 0.3                | axle height (m) below which the robot has fallen        |
-    | `terminate_when_fallen` | bool  | True               | whether falling ends the episode                        |
-    | `reset_noise_scale`     | float | 0.02               | half-width of the uniform reset noise                   |
-    | `exclude_current_positions_from_observation` | bool | False | leave the root's x-y position out of the observation |
-    | `camera_name`           | str   | "track"            | camera for rgb/depth rendering (tracks the robot)       |
-    | `**kwargs`              |       |                    | ``render_mode``, ``width``, ``height``, ``camera_id``   |
 
-    Every number must be finite and ≥ 0, and ``frame_skip`` an integer ≥ 1 (``ValueError`` naming the
-    argument otherwise: :func:`gae_envs.terms.validate_env_kwargs`).
+    The other keywords are the humanoid's, with the same defaults (:class:`gae_envs.humanoid.GaeHumanoidEnv`):
+    `frame_skip` (2, a control step of 0.01 s), `terminate_when_fallen` (True), `reset_noise_scale` (0.02),
+    `exclude_current_positions_from_observation` (False), `camera_name` ("track") and ``render_mode``, ``width``,
+    ``height``, ``camera_id``. A number that is not finite and ≥ 0, or a ``frame_skip`` that is not an integer ≥ 1,
+    raises ``ValueError`` naming the argument (:class:`gae_envs.terms.RewardCoefficients` checks the reward
+    coefficients and the fall criterion).
 
     ## Version History
     * v0 (sb3-gae 0.1, unreleased; changed in place again): the outer blocks hang at y = ±0.25 m (were ±0.15 m,
@@ -151,35 +145,5 @@ class GaeTARSEnv(GaeLocomotionEnv, EzPickle):
     """
 
     root_body = "axle"
-
-    def __init__(
-        self,
-        xml_file: str = asset_path("gae_tars.xml"),
-        frame_skip: int = 2,
-        forward_reward_weight: float = 1.0,
-        ctrl_cost_weight: float = 1e-6,
-        impact_cost_weight: float = 1e-5,
-        alive_reward: float = 1.0,
-        fall_threshold: float = 0.3,
-        terminate_when_fallen: bool = True,
-        reset_noise_scale: float = 0.02,
-        exclude_current_positions_from_observation: bool = False,
-        camera_name: str | None = "track",
-        **kwargs: Any,
-    ) -> None:
-        # every argument by keyword, once for pickling (EzPickle) and once for the env itself
-        params: dict[str, Any] = dict(
-            xml_file=xml_file,
-            frame_skip=frame_skip,
-            forward_reward_weight=forward_reward_weight,
-            ctrl_cost_weight=ctrl_cost_weight,
-            impact_cost_weight=impact_cost_weight,
-            alive_reward=alive_reward,
-            fall_threshold=fall_threshold,
-            terminate_when_fallen=terminate_when_fallen,
-            reset_noise_scale=reset_noise_scale,
-            exclude_current_positions_from_observation=exclude_current_positions_from_observation,
-            camera_name=camera_name,
-        )
-        EzPickle.__init__(self, **params, **kwargs)
-        GaeLocomotionEnv.__init__(self, **params, **kwargs)
+    model_file = "gae_tars.xml"
+    defaults = {"ctrl_cost_weight": 1e-6, "alive_reward": 1.0, "fall_threshold": 0.3}  # noqa: RUF012 (read once, by GaeLocomotionEnv.__init_subclass__)

@@ -28,7 +28,7 @@ The sensors are declared in the MJCF files, by name (see :class:`SensorLayout`):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import mujoco
@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    "Coefficients",
+    "RewardCoefficients",
     "SensorLayout",
     "StepTerms",
     "colliding_body_geoms",
@@ -46,69 +46,34 @@ __all__ = [
     "validate_env_kwargs",
 ]
 
-#: the keyword arguments that must be finite and >= 0 (a negative weight would reward torques or impacts)
-_NON_NEGATIVE = (
-    "forward_reward_weight",
-    "ctrl_cost_weight",
-    "impact_cost_weight",
-    "alive_reward",
-    "fall_threshold",
-    "reset_noise_scale",
-)
+
+def _check_non_negative(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+    if not math.isfinite(float(value)) or float(value) < 0.0:
+        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
 
 
-def validate_env_kwargs(
-    *,
-    frame_skip: Any,
-    forward_reward_weight: Any,
-    ctrl_cost_weight: Any,
-    impact_cost_weight: Any,
-    alive_reward: Any,
-    fall_threshold: Any,
-    reset_noise_scale: Any,
-    terminate_when_fallen: Any,
-    exclude_current_positions_from_observation: Any = False,
-) -> None:
-    """Refuse what a robot cannot mean: ``ValueError`` naming the argument and the allowed range.
-
-    :param frame_skip: an integer >= 1
-    :param forward_reward_weight: finite, >= 0
-    :param ctrl_cost_weight: finite, >= 0
-    :param impact_cost_weight: finite, >= 0
-    :param alive_reward: finite, >= 0
-    :param fall_threshold: finite, >= 0 (m)
-    :param reset_noise_scale: finite, >= 0
-    :param terminate_when_fallen: a bool
-    :param exclude_current_positions_from_observation: a bool
-    """
-    if isinstance(frame_skip, bool) or not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
-        raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
-    values = dict(
-        forward_reward_weight=forward_reward_weight,
-        ctrl_cost_weight=ctrl_cost_weight,
-        impact_cost_weight=impact_cost_weight,
-        alive_reward=alive_reward,
-        fall_threshold=fall_threshold,
-        reset_noise_scale=reset_noise_scale,
-    )
-    for name in _NON_NEGATIVE:
-        value = values[name]
-        if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-        if not math.isfinite(float(value)) or float(value) < 0.0:
-            raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    flags = dict(
-        terminate_when_fallen=terminate_when_fallen,
-        exclude_current_positions_from_observation=exclude_current_positions_from_observation,
-    )
-    for name, flag in flags.items():
-        if not isinstance(flag, bool | np.bool_):
-            raise ValueError(f"{name} must be a bool, got {flag!r}")
+def _check_bool(name: str, value: Any) -> None:
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be a bool, got {value!r}")
 
 
 @dataclass(frozen=True)
-class Coefficients:
-    """The reward coefficients and the fall criterion (the robots' ``gym.make`` keywords of the same names)."""
+class RewardCoefficients:
+    """The reward coefficients and the fall criterion: the robots' ``gym.make`` keywords of the same names.
+
+    The one list of them: the envs take each as a keyword argument, the single env and the batch step with the
+    env's ``coefs``, and :func:`compute_step` reads them. Built from keyword arguments, it refuses what a robot
+    cannot mean (``ValueError`` naming the parameter and its range) and stores plain ``float``/``bool`` values.
+
+    :param forward_reward_weight: weight of the centre-of-mass x velocity (m/s), finite, >= 0
+    :param ctrl_cost_weight: weight of the squared joint torques ``‖τ‖²`` (N² m²), finite, >= 0
+    :param impact_cost_weight: weight of the squared foot impact force ``e²`` (N²), finite, >= 0
+    :param alive_reward: constant reward for every step whose resulting state is not terminal, finite, >= 0
+    :param fall_threshold: the episode terminates when the root's height falls below this (m), finite, >= 0
+    :param terminate_when_fallen: whether falling terminates the episode (a bool)
+    """
 
     forward_reward_weight: float
     ctrl_cost_weight: float
@@ -116,6 +81,38 @@ class Coefficients:
     alive_reward: float
     fall_threshold: float
     terminate_when_fallen: bool = True
+
+    def __post_init__(self) -> None:
+        for field in fields(self):
+            value = getattr(self, field.name)
+            if field.type == "bool":
+                _check_bool(field.name, value)
+                object.__setattr__(self, field.name, bool(value))
+            else:
+                _check_non_negative(field.name, value)
+                object.__setattr__(self, field.name, float(value))
+
+
+def validate_env_kwargs(
+    *,
+    frame_skip: Any,
+    reset_noise_scale: Any,
+    exclude_current_positions_from_observation: Any = False,
+    **coefficients: Any,
+) -> RewardCoefficients:
+    """Refuse what a robot cannot mean: ``ValueError`` naming the argument and the allowed range.
+
+    :param frame_skip: an integer >= 1
+    :param reset_noise_scale: finite, >= 0
+    :param exclude_current_positions_from_observation: a bool
+    :param coefficients: the fields of :class:`RewardCoefficients`, checked by it
+    :return: the coefficients
+    """
+    if isinstance(frame_skip, bool) or not isinstance(frame_skip, int | np.integer) or frame_skip < 1:
+        raise ValueError(f"frame_skip must be an integer >= 1, got {frame_skip!r}")
+    _check_non_negative("reset_noise_scale", reset_noise_scale)
+    _check_bool("exclude_current_positions_from_observation", exclude_current_positions_from_observation)
+    return RewardCoefficients(**coefficients)
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,9 +223,11 @@ class StepTerms:
         self.reward_alive = self.outputs[:, 3]
         self.x_velocity = self.outputs[:, 4]
         self.reward = self.outputs[:, 5]
-        self._coefs: Coefficients | None = None
+        self._coefs: RewardCoefficients | None = None
+        #: what the compiled terms read and write besides the sensors: ``(inputs, flags, integers, constants, outputs)``
+        self.arrays = (self._inputs, self._flags, self._integers, self._constants, self.outputs)
 
-    def set_coefficients(self, coefs: Coefficients) -> None:
+    def set_coefficients(self, coefs: RewardCoefficients) -> None:
         """The reward coefficients and the fall criterion the kernel reads."""
         self._constants[:5] = (
             coefs.forward_reward_weight,
@@ -242,20 +241,16 @@ class StepTerms:
 
 
 @numba.njit(cache=True, nogil=True)
-def _world_terms(
-    b: int,
-    sensordata: NDArray[np.float64],
-    inputs: NDArray[np.float64],
-    flags: NDArray[np.bool_],
-    integers: NDArray[np.intp],
-    constants: NDArray[np.float64],
-    outputs: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled; its results are tested through compute_step
+def _world_terms(b: int, sensordata: NDArray[np.float64], arrays: Any) -> None:  # pragma: no cover - compiled
     """The terms of world ``b``: one pass over its record, in plain float arithmetic (IEEE, no fastmath).
 
-    The one implementation of the formulas: :func:`_step_kernel` calls it for every world, and the single
-    environment's compiled step (:mod:`gae_envs.physics`) for its one world.
+    ``arrays`` is :attr:`StepTerms.arrays`, ``(inputs, flags, integers, constants, outputs)``; ``sensordata`` the
+    (B, K, nsensordata) sensor record. Its results are tested through :func:`compute_step`.
+
+    The one implementation of the formulas: :func:`_step_kernel` calls it for every world, and the step of the
+    envs (``gae_envs.worlds._finish_step``, the single env's one world and the batch's) for each of theirs.
     """
+    inputs, flags, integers, constants, outputs = arrays
     n_sub = sensordata.shape[1]
     com_vel_x, height_column, fall_terminates, n_groups = integers[0], integers[1], integers[2] != 0, integers[3]
     first_torque = 4 + 3 * n_groups
@@ -305,20 +300,13 @@ def _world_terms(
 
 
 @numba.njit(cache=True, nogil=True)
-def _step_kernel(
-    sensordata: NDArray[np.float64],
-    inputs: NDArray[np.float64],
-    flags: NDArray[np.bool_],
-    integers: NDArray[np.intp],
-    constants: NDArray[np.float64],
-    outputs: NDArray[np.float64],
-) -> None:  # pragma: no cover - compiled; its results are tested through compute_step
-    """:func:`compute_step` for every world, in order (six arguments: a call's cost grows with their number)."""
+def _step_kernel(sensordata: NDArray[np.float64], arrays: Any) -> None:  # pragma: no cover - compiled
+    """:func:`compute_step` for every world, in order (tested through it)."""
     for b in range(sensordata.shape[0]):
-        _world_terms(b, sensordata, inputs, flags, integers, constants, outputs)
+        _world_terms(b, sensordata, arrays)
 
 
-def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
+def compute_step(coefs: RewardCoefficients, step: StepTerms) -> StepTerms:
     """The four reward terms, the forward velocity and the termination of one step of ``B`` worlds.
 
     Reads the inputs the caller wrote into ``step`` (see :class:`StepTerms`) and fills its outputs:
@@ -347,7 +335,7 @@ def compute_step(coefs: Coefficients, step: StepTerms) -> StepTerms:
     """
     if step._coefs is not coefs:
         step.set_coefficients(coefs)
-    _step_kernel(step.sensordata, step._inputs, step._flags, step._integers, step._constants, step.outputs)
+    _step_kernel(step.sensordata, step.arrays)
     return step
 
 

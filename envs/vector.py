@@ -10,10 +10,9 @@ One call of :meth:`GaeVectorEnv.step` hands the ``N`` physics states and actions
 the ``frame_skip`` ``mj_step`` calls of every world and returns the final states and the sensor readings of
 every substep. Everything else a step does (the controls before the rollout; after it, the reward terms,
 termination, truncation, the new states and the info values) is one compiled loop over the worlds on each side
-of the rollout (``_controls``, ``_finish_step``, compiled by Numba), whose terms are
-``gae_envs.terms._world_terms``, the function the single environment's step calls for its one world; resets
-use the single environment's own reset. So ``N`` single environments and one batch of ``N`` give identical
-trajectories from the same seeds and actions (``tests/test_vector_env.py``).
+of the rollout (:class:`gae_envs.worlds.Worlds`, the code the single environment steps its one world with);
+resets use the single environment's own reset. So ``N`` single environments and one batch of ``N`` give
+identical trajectories from the same seeds and actions (``tests/test_vector_env.py``).
 
 This module depends on gymnasium, mujoco, numba and numpy only (the SB3 adapter is ``sb3_gae.common.vec_env``).
 """
@@ -24,8 +23,6 @@ import os
 from typing import Any, ClassVar
 
 import mujoco
-import mujoco.rollout
-import numba
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -33,104 +30,16 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from . import MAX_EPISODE_STEPS
-from .base import INSTABILITY_WARNINGS, GaeLocomotionEnv
+from .base import GaeLocomotionEnv
 from .helper import PhysicsHelper
 from .helper import supported as helper_supported
 from .humanoid import GaeHumanoidEnv
 from .tars import GaeTARSEnv
-from .terms import StepTerms, _world_terms
+from .worlds import FLOAT_INFO_KEYS, INFO_KEYS, INSTABILITY_WARNINGS, Worlds
 
 __all__ = ["INFO_KEYS", "GaeHumanoidVectorEnv", "GaeTARSVectorEnv", "GaeVectorEnv", "available_cores"]
 
 _FULLPHYSICS = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
-_CTRL = mujoco.mjtState.mjSTATE_CTRL.value
-#: the info keys a step reports for every world (the single environment's ``info``)
-_TERM_KEYS = ("reward_forward", "reward_ctrl", "reward_impact", "reward_alive", "x_velocity")
-#: every key of a step's info, in the single environment's order
-INFO_KEYS = (*_TERM_KEYS[:4], "cost", *_TERM_KEYS[4:], "x_position", "root_height", "unstable")
-#: the float keys of a step's info: the rows of the (8, N) block ``_finish_step`` fills
-_FLOAT_INFO_KEYS = INFO_KEYS[:-1]
-
-
-@numba.njit(cache=True, nogil=True)
-def _controls(action: NDArray[np.float64], control: NDArray[np.float64], max_value: float) -> None:  # pragma: no cover
-    """Every substep's control of every world: its action, or zeros for a row with an entry that is not finite or
-    beyond ``mjMAXVAL`` (compiled by Numba; tested through the step).
-
-    ``mj_step`` zeroes the whole ``ctrl`` of a single ``MjData`` with such an entry (warning BADCTRL); the rollout
-    would instead stop that world at its first warning. The terms flag the non-finite action themselves.
-    """
-    n_worlds, n_sub, nu = control.shape
-    for b in range(n_worlds):
-        good = True
-        for j in range(nu):
-            if not abs(action[b, j]) <= max_value:  # False for NaN
-                good = False
-        for k in range(n_sub):
-            for j in range(nu):
-                control[b, k, j] = action[b, j] if good else 0.0
-
-
-@numba.njit(cache=True, nogil=True)
-def _finish_step(
-    state_out: NDArray[np.float64],
-    rollout_sensordata: NDArray[np.float64],
-    state: NDArray[np.float64],
-    finite_state: NDArray[np.float64],
-    elapsed: NDArray[np.int64],
-    warned: NDArray[np.bool_],
-    max_episode_steps: int,
-    control_dt: float,
-    half_timestep: float,
-    inputs: NDArray[np.float64],
-    flags: NDArray[np.bool_],
-    integers: NDArray[np.intp],
-    constants: NDArray[np.float64],
-    outputs: NDArray[np.float64],
-    rewards: NDArray[np.float64],
-    terminations: NDArray[np.bool_],
-    truncations: NDArray[np.bool_],
-    info: NDArray[np.float64],
-    info_unstable: NDArray[np.bool_],
-) -> None:  # pragma: no cover - compiled; its results are tested through the step
-    """Everything a batched step does after the rollout, world by world, in one compiled loop.
-
-    For world ``b``: its final ``[qpos, qvel]`` into the terms' record (the terms read the rollout's sensor
-    readings where the rollout wrote them); whether MuJoCo reset (or stopped) it during the step: ``warned[b]``
-    (its warning counters, read by ``GaeVectorEnv._read_warnings``), or its time is not the start time plus
-    ``control_dt`` (an automatic reset sets it to 0, and a warning stops the world's rollout); the terms
-    (``gae_envs.terms._world_terms``, the single environment's own); the new state, the last finite
-    ``[qpos, qvel]``, the episode step count, the reward, the termination and the truncation
-    (``max_episode_steps`` < 1: none); and the step's info values, the rows of ``info`` in the order of
-    ``_FLOAT_INFO_KEYS``, and ``info_unstable``.
-    """
-    n_worlds, n_sub, n_state = state_out.shape
-    n_qv = finite_state.shape[1]
-    n_action = inputs.shape[1] - n_qv
-    for b in range(n_worlds):
-        final = state_out[b, n_sub - 1]
-        for j in range(n_qv):
-            inputs[b, n_action + j] = final[1 + j]
-        flags[b, 0] = warned[b] or abs(final[0] - (state[b, 0] + control_dt)) > half_timestep
-        _world_terms(b, rollout_sensordata, inputs, flags, integers, constants, outputs)
-        unstable = flags[b, 1]
-        for j in range(n_state):
-            state[b, j] = final[j]
-        if not unstable:
-            for j in range(n_qv):
-                finite_state[b, j] = final[1 + j]
-        elapsed[b] += 1
-        reward = outputs[b, 5]
-        rewards[b] = reward
-        terminations[b] = flags[b, 2]
-        truncations[b] = max_episode_steps > 0 and elapsed[b] >= max_episode_steps
-        for j in range(4):  # reward_forward, reward_ctrl, reward_impact, reward_alive
-            info[j, b] = outputs[b, j]
-        info[4, b] = -reward  # cost
-        info[5, b] = outputs[b, 4]  # x_velocity
-        info[6, b] = finite_state[b, 0]  # x_position
-        info[7, b] = finite_state[b, 2]  # root_height
-        info_unstable[b] = unstable
 
 
 def available_cores() -> int:
@@ -248,51 +157,36 @@ class GaeVectorEnv(VectorEnv):
         self.frame_skip = int(self.template.frame_skip)
         self._nq, self._nv, self._nu = model.nq, model.nv, model.nu
         self._timestep = float(model.opt.timestep)
-        self._control_dt = self.frame_skip * self._timestep  # the time one step advances a stable world
-        # the pool: nthread MjData (one per thread); nthread 1 runs on the calling thread (no pool)
-        self._rollout = mujoco.rollout.Rollout(nthread=self.nthread if self.nthread > 1 else 0)
-        self._data = [mujoco.MjData(model) for _ in range(self.nthread)]
         # chunk_size: MuJoCo's default, max(1, N / (10 nthread))
         self._chunk_size = max(1, self.num_envs // (10 * self.nthread))
         #: the helper process stepping worlds ``[split, N)`` (None: every world is stepped here)
         self.helper: PhysicsHelper | None = None
         self._split = self.num_envs
+        shared = None
         if helper_process:
             self._split = self.num_envs - self.num_envs // 2
             self.helper = PhysicsHelper(model, self.num_envs, self._split, self.frame_skip)
             self._chunk_size = max(1, self._split // (10 * self.nthread))
-        self._models = [model] * self._split  # the worlds this process steps
-        self._allocate()
+            shared = self.helper.arrays  # the state, controls and records live in the block shared with the helper
+        #: the worlds' arrays and the rollout of this process's rows (MuJoCo's pool: nthread MjData, one per thread)
+        self.worlds = Worlds(model, self.num_envs, self.frame_skip, self.template.layout, nthread=self.nthread, shared=shared)
+        self._state = self.worlds.state  # FULLPHYSICS: time, qpos, qvel, (act, ...)
+        self._control = self.worlds.control
+        self._finite_state = self.worlds.finite_state  # the last finite [qpos, qvel] of each world
+        self._obs = self._finite_state[:, self.template.observation_start :]  # the observations: a view of it
+        self._action = self.worlds.action  # the actions are written straight into the terms' record
+        self._elapsed = self.worlds.elapsed
+        self._rewards = self.worlds.rewards
+        self._terminations = self.worlds.terminations
+        self._truncations = self.worlds.truncations
+        self._warned = self.worlds.warned  # worlds whose MuJoCo warning counters rose in this step
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._all = np.ones(self.num_envs, dtype=bool)
+        self._probe = mujoco.MjData(model)  # re-steps a world to read its counters (``_read_warnings``)
+        self._steps = 0  # steps since construction (named in a MuJoCo error)
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         #: the keys of a step's info (the single environment's)
         self.info_keys = INFO_KEYS
-
-    def _allocate(self) -> None:
-        """The preallocated state, control and output arrays (no allocation per step for the physics)."""
-        n, k, model = self.num_envs, self.frame_skip, self.model
-        nstate = mujoco.mj_stateSize(model, _FULLPHYSICS)
-        if self.helper is not None:  # in the block shared with the helper process
-            shared = self.helper.arrays
-            self._state, self._control = shared["state"], shared["control"]
-            self._state_out, self._sensordata = shared["state_out"], shared["sensordata"]
-        else:
-            self._state = np.zeros((n, nstate))  # FULLPHYSICS: time, qpos, qvel, (act, ...)
-            self._control = np.zeros((n, k, self._nu))
-            self._state_out = np.zeros((n, k, nstate))
-            self._sensordata = np.zeros((n, k, model.nsensordata))
-        self._finite_state = np.zeros((n, self._nq + self._nv))  # the last finite [qpos, qvel] of each world
-        self._obs = self._finite_state[:, self.template.observation_start :]  # the observations: a view of it
-        self._terms = StepTerms(n, k, self.template.layout)  # the terms' inputs and outputs
-        self._action = self._terms.action  # the actions are written straight into the terms' record
-        self._elapsed = np.zeros(n, dtype=np.int64)
-        self._autoreset = np.zeros(n, dtype=bool)
-        self._rewards = np.zeros(n)
-        self._terminations = np.zeros(n, dtype=bool)
-        self._truncations = np.zeros(n, dtype=bool)
-        self._all = np.ones(n, dtype=bool)
-        self._warned = np.zeros(n, dtype=bool)  # worlds whose MuJoCo warning counters rose in this step
-        self._probe = mujoco.MjData(model)  # re-steps a world to read its counters (``_read_warnings``)
-        self._steps = 0  # steps since construction (named in a MuJoCo error)
 
     # -------------------------------------------------------------------------------------------- reset
 
@@ -359,32 +253,20 @@ class GaeVectorEnv(VectorEnv):
         np.copyto(self._action, actions, casting="unsafe")
         return self._action
 
-    def _physics(self, action: NDArray[np.float64]) -> None:
+    def _physics(self) -> None:
         """
         Step every world ``frame_skip`` times with its action (``_controls``) on MuJoCo's pool (and the helper),
         and read which worlds raised a MuJoCo instability warning (``_read_warnings``). A MuJoCo error is raised
         again as ``mujoco.FatalError`` naming the env and the step (after the helper has finished its rows).
         """
-        _controls(action, self._control, mujoco.mjMAXVAL)
+        self.worlds.controls()
         self._steps += 1
         helper = self.helper
-        rows = slice(0, self._split)  # this process's worlds; the helper's are stepped meanwhile
         if helper is not None:
             helper.start()
         error: mujoco.FatalError | None = None
         try:
-            self._rollout.rollout(
-                self._models,
-                self._data,
-                self._state[rows],
-                self._control[rows],
-                control_spec=_CTRL,
-                skip_checks=True,
-                nstep=self.frame_skip,
-                state=self._state_out[rows],
-                sensordata=self._sensordata[rows],
-                chunk_size=self._chunk_size,
-            )
+            self.worlds.rollout(self._split, self._chunk_size)  # this process's worlds; the helper's meanwhile
         except mujoco.FatalError as failure:
             error = failure
         try:
@@ -428,40 +310,18 @@ class GaeVectorEnv(VectorEnv):
 
         :return: observations, rewards, terminations, truncations, infos (see the class docstring for autoreset)
         """
-        action = self._check_actions(actions)
+        self._check_actions(actions)
         to_reset = self._autoreset.copy() if self.autoreset_mode is AutoresetMode.NEXT_STEP else None
         if self.autoreset_mode is AutoresetMode.DISABLED and self._autoreset.any():
             raise ValueError(
                 f"autoreset_mode DISABLED: worlds {np.flatnonzero(self._autoreset).tolist()} ended their episode; "
                 "reset them with reset(options={'reset_mask': mask}) before stepping"
             )
-        self._physics(action)
-        terms = self._terms
-        if terms._coefs is not self.template.coefs:
-            terms.set_coefficients(self.template.coefs)
-        info = np.empty((len(_FLOAT_INFO_KEYS), self.num_envs))  # this step's info arrays: rows of one allocation
+        self._physics()
+        info = np.empty((len(FLOAT_INFO_KEYS), self.num_envs))  # this step's info arrays: rows of one allocation
         unstable = np.empty(self.num_envs, dtype=bool)
-        _finish_step(
-            self._state_out,
-            self._sensordata,
-            self._state,
-            self._finite_state,
-            self._elapsed,
-            self._warned,
-            0 if self.max_episode_steps is None else self.max_episode_steps,
-            self._control_dt,
-            0.5 * self._timestep,
-            terms._inputs,
-            terms._flags,
-            terms._integers,
-            terms._constants,
-            terms.outputs,
-            self._rewards,
-            self._terminations,
-            self._truncations,
-            info,
-            unstable,
-        )
+        max_steps = 0 if self.max_episode_steps is None else self.max_episode_steps
+        self.worlds.finish(self.template.coefs, max_steps, info, unstable)
         infos = self._step_infos(info, unstable)
 
         if to_reset is not None and to_reset.any():
@@ -479,7 +339,7 @@ class GaeVectorEnv(VectorEnv):
         """The single environment's step ``info`` for every world, batched (every mask True)."""
         masks = np.ones((len(INFO_KEYS), self.num_envs), dtype=bool)  # one allocation, one row per key
         infos: dict[str, Any] = {}
-        for key, values, mask in zip(_FLOAT_INFO_KEYS, info, masks, strict=False):
+        for key, values, mask in zip(FLOAT_INFO_KEYS, info, masks, strict=False):
             infos[key], infos[f"_{key}"] = values, mask
         infos["unstable"], infos["_unstable"] = unstable, masks[-1]
         return infos
@@ -526,9 +386,7 @@ class GaeVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         """Stop MuJoCo's thread pool and the helper process, and close the single environment (its renderer)."""
-        if self._rollout is not None:
-            self._rollout.close()
-            self._rollout = None  # type: ignore[assignment]
+        self.worlds.close()
         if self.helper is not None:
             self.helper.close()
             self.helper = None

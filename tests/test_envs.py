@@ -19,11 +19,11 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import gae_envs
-import gae_envs.physics as gae_physics
-from gae_envs.base import INSTABILITY_WARNINGS, GaeLocomotionEnv
+from gae_envs.base import GaeLocomotionEnv
 from gae_envs.humanoid import GaeHumanoidEnv
 from gae_envs.tars import GaeTARSEnv
 from gae_envs.terms import StepTerms, compute_step, validate_env_kwargs
+from gae_envs.worlds import INSTABILITY_WARNINGS
 
 ENV_IDS = ["GaeHumanoid-v0", "GaeTARS-v0"]
 # id -> (class, obs dim, action dim, nq, nv)
@@ -250,10 +250,9 @@ def test_reward_is_exact_sum_of_info_terms(env_id):
     assert touched_down  # the impact term was exercised, not only its zero
 
 
-def _trajectory(env_id: str, compiled: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[list[np.ndarray], int]:
+def _trajectory(env_id: str) -> tuple[list[np.ndarray], int]:
     """Observations, rewards, flags and every info value of 600 random steps, across resets, with a NaN action, a
     state set to a huge velocity (MuJoCo resets it) and new coefficients half-way."""
-    monkeypatch.setattr(gae_physics, "COMPILED_STEP", compiled)
     env = gym.make(env_id)
     rng = np.random.default_rng(5)
     obs, _ = env.reset(seed=11)
@@ -279,16 +278,15 @@ def _trajectory(env_id: str, compiled: bool, monkeypatch: pytest.MonkeyPatch) ->
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_compiled_step_equals_the_calls_from_python(env_id, monkeypatch, tmp_path):
-    """The single env's one compiled call (MuJoCo's C mj_step from Numba) gives bit for bit what the same calls
-    from Python give: every observation, reward, flag and info value, across resets, a NaN action, an
-    instability and a change of coefficients."""
+def test_the_step_repeats_bit_for_bit_across_instabilities(env_id, monkeypatch, tmp_path):
+    """Two runs of the single env (a batch of one through ``mujoco.rollout``) give the same bits: every observation,
+    reward, flag and info value, across resets, a NaN action, an instability and a change of coefficients; both
+    bad steps are detected."""
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its warnings to MUJOCO_LOG.TXT in the working directory
-    assert gae_physics.LIBRARY_LOADED  # MuJoCo's C library was found: the compiled call can run here
-    compiled, unstable = _trajectory(env_id, True, monkeypatch)
-    python, _ = _trajectory(env_id, False, monkeypatch)
-    assert len(compiled) == len(python) > 600
-    for i, (a, b) in enumerate(zip(compiled, python, strict=True)):
+    first, unstable = _trajectory(env_id)
+    second, _ = _trajectory(env_id)
+    assert len(first) == len(second) > 600
+    for i, (a, b) in enumerate(zip(first, second, strict=True)):
         assert a.tobytes() == b.tobytes(), i
     assert unstable == 2  # the NaN action and the huge velocity, each detected
 
@@ -311,9 +309,10 @@ def test_a_deep_copy_continues_as_the_original(env_id):
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
-def test_compiled_step_records_what_mj_step_gives(env_id):
-    """The sensors after each substep and the state after the step, as the compiled call records them, equal a
-    loop of ``mujoco.mj_step`` from Python on a copy of the same state."""
+def test_the_step_records_what_mj_step_gives(env_id):
+    """The sensors after each substep and the state after the step, as the rollout of one world records them, equal
+    a loop of ``mujoco.mj_step`` from Python on a copy of the same state; the env's ``MjData`` is left as it leaves
+    the copy."""
     env = make_unwrapped(env_id)
     env.reset(seed=2)
     rng = np.random.default_rng(0)
@@ -329,9 +328,10 @@ def test_compiled_step_records_what_mj_step_gives(env_id):
     twin.ctrl[:] = action
     for k in range(env.frame_skip):
         mujoco.mj_step(env.model, twin)
-        assert env._terms.sensordata[0, k].tobytes() == twin.sensordata.tobytes(), k
-    assert env._terms.state[0].tobytes() == np.concatenate([twin.qpos, twin.qvel]).tobytes()
+        assert env._worlds.sensordata[0, k].tobytes() == twin.sensordata.tobytes(), k
+    assert env._worlds.terms.state[0].tobytes() == np.concatenate([twin.qpos, twin.qvel]).tobytes()
     assert env.data.time == twin.time
+    assert env.data.qpos.tobytes() == twin.qpos.tobytes() and env.data.xpos.tobytes() == twin.xpos.tobytes()
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

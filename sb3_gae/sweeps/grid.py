@@ -124,7 +124,7 @@ def load_grid(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class Cell:
-    """One training run of the grid: everything that decides its result is in :attr:`definition`."""
+    """One training run of the grid: everything that decides its result is in its ``definition``."""
 
     env: str
     label: str

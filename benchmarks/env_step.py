@@ -8,10 +8,7 @@ the same trajectory):
   ``mj_step`` calls, the reward terms of ``gae_envs.terms.compute_step``, the observation and ``info``): the
   number issue 14's goal (≤ 1.5× the physics) is about;
 - **gym.make**: ``gym.make(id).step``, the same call through the wrappers ``gym.make`` adds
-  (``TimeLimit(OrderEnforcing(PassiveEnvChecker(env)))``): what a user of ``gym.make`` gets;
-- **python calls**: the raw step with ``gae_envs.physics.COMPILED_STEP`` off, which makes the same MuJoCo calls
-  from Python (``mj_step`` and a sensor copy per substep, ``mj_getState``, the counters, ``compute_step``) instead
-  of the one compiled call: the step as it was before that call, in the same run.
+  (``TimeLimit(OrderEnforcing(PassiveEnvChecker(env)))``): what a user of ``gym.make`` gets.
 
 It records the MuJoCo state before every raw step and replays the recorded states through
 ``mj_step × frame_skip`` alone on a scratch ``MjData``: the physics of exactly the same steps. The columns are
@@ -20,9 +17,9 @@ shared machine hits them alike. It prints µs per step of each and the ratios en
 and the median over chunks), and the physics time of the same states with the solver's warm start enabled
 and disabled (whatever the MJCF says).
 ``--profile DIR`` writes a pyinstrument text profile of the raw env's steps per robot. ``--breakdown`` splits the raw
-step's CPU time into the compiled call (``gae_envs.physics.Binding.step``: the substeps, the sensor copies, the
-state, the counters and the reward terms), timed where ``gae_envs.base`` calls it (a timing wrapper, its own cost
-measured and subtracted), and the rest (the step's own Python: the action copy, observation, ``info``).
+step's CPU time into the rollout call (``gae_envs.worlds.Worlds.rollout``: the ``frame_skip`` substeps of the one
+world and their record), timed where ``gae_envs.base`` calls it (a timing wrapper, its own cost measured and
+subtracted), and the rest (the controls, the state, the counters, the reward terms, observation and ``info``).
 
     OMP_NUM_THREADS=1 python benchmarks/env_step.py --steps 20000 --json benchmarks/results/env_step/after.json
 """
@@ -41,20 +38,17 @@ import mujoco
 import numpy as np
 
 import gae_envs
-import gae_envs.physics
+import gae_envs.worlds
 
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION  # includes qacc_warmstart, so a replay integrates the same way
 CLOCK = time.process_time  # CPU time of this process: what other processes' load cannot inflate by preemption
 
 
-def run_env(env: gym.Env, raw: Any, actions: np.ndarray, states: np.ndarray | None, compiled: bool = True) -> float:
+def run_env(env: gym.Env, raw: Any, actions: np.ndarray, states: np.ndarray | None) -> float:
     """Step ``env`` through ``actions`` (resetting at episode ends); CPU seconds in ``env.step``.
 
     With ``states`` given, the MuJoCo state before each step is recorded there (outside the timing).
-    ``compiled=False`` makes the step's MuJoCo calls from Python (``gae_envs.physics.COMPILED_STEP`` off meanwhile).
     """
-    default = gae_envs.physics.COMPILED_STEP
-    gae_envs.physics.COMPILED_STEP = compiled
     model, data = raw.model, raw.data
     elapsed = 0.0
     for t, action in enumerate(actions):
@@ -65,7 +59,6 @@ def run_env(env: gym.Env, raw: Any, actions: np.ndarray, states: np.ndarray | No
         elapsed += CLOCK() - start
         if terminated or truncated:
             env.reset()
-    gae_envs.physics.COMPILED_STEP = default
     return elapsed
 
 
@@ -103,7 +96,6 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
     on and off), so that a change of the machine's load hits every column alike."""
     wrapped = gym.make(env_id)
     raw_env: Any = gym.make(env_id).unwrapped  # the MuJoCo env (model, frame_skip)
-    python_env: Any = gym.make(env_id).unwrapped
     nu = raw_env.action_space.shape[0]
     rng = np.random.default_rng(seed)
     if policy == "zero":
@@ -112,11 +104,10 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
         actions = rng.uniform(-1.0, 1.0, size=(steps, nu)).astype(np.float32)
     frame_skip = raw_env.frame_skip
     warm_in_model = not (raw_env.model.opt.disableflags & int(mujoco.mjtDisableBit.mjDSBL_WARMSTART))
-    warm_up(raw_env, wrapped, python_env)
+    warm_up(raw_env, wrapped)
     raw_env.reset(seed=seed)
     wrapped.reset(seed=seed)  # the same seed and actions: the same trajectory as the raw env
-    python_env.reset(seed=seed)
-    totals = dict.fromkeys(("raw", "wrapped", "python", "physics", "ws_on", "ws_off"), 0.0)
+    totals = dict.fromkeys(("raw", "wrapped", "physics", "ws_on", "ws_off"), 0.0)
     ratios = []
     for begin in range(0, steps, chunk):
         part = actions[begin : begin + chunk]
@@ -126,7 +117,6 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
         totals["raw"] += raw_s
         totals["physics"] += physics_s
         totals["wrapped"] += run_env(wrapped, wrapped.unwrapped, part, None)
-        totals["python"] += run_env(python_env, python_env, part, None, compiled=False)
         totals["ws_on"] += replay_physics(raw_env.model, states, part, frame_skip, warmstart=True)
         totals["ws_off"] += replay_physics(raw_env.model, states, part, frame_skip, warmstart=False)
         ratios.append(raw_s / physics_s)
@@ -143,15 +133,13 @@ def measure(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict
         "raw_ratio": us["raw"] / us["physics"],
         "raw_ratio_median_of_chunks": float(np.median(ratios)),
         "gym_make_ratio": us["wrapped"] / us["physics"],
-        "python_calls_env_us": us["python"],
-        "python_calls_ratio": us["python"] / us["physics"],
         "physics_warmstart_on_us": us["ws_on"],
         "physics_warmstart_off_us": us["ws_off"],
     }
 
 
 def breakdown(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> dict[str, Any]:
-    """CPU µs per raw step in the compiled call (``gae_envs.physics.Binding.step``) and the rest, and the same
+    """CPU µs per raw step in the rollout call (``gae_envs.worlds.Worlds.rollout``) and the rest, and the same
     states' physics alone (``replay_physics``).
 
     Two envs from the same seed and actions: one steps as is (the total), the other with the call wrapped in a
@@ -159,7 +147,7 @@ def breakdown(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> di
     subtracted from each call it timed.
     """
     clock = time.thread_time_ns
-    spent = {"compiled_call": 0}
+    spent = {"rollout_call": 0}
     calls = dict.fromkeys(spent, 0)
 
     def timed(name: str, function: Any) -> Any:
@@ -189,7 +177,7 @@ def breakdown(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> di
     warm_up(plain, wrapped)
     plain.reset(seed=seed)
     wrapped.reset(seed=seed)
-    patches = {"compiled_call": (gae_envs.physics.Binding, "step")}
+    patches = {"rollout_call": (gae_envs.worlds.Worlds, "rollout")}
     total = physics = 0.0
     for begin in range(0, steps, chunk):
         part = actions[begin : begin + chunk]
@@ -217,12 +205,12 @@ def breakdown(env_id: str, policy: str, steps: int, seed: int, chunk: int) -> di
 
 
 def print_breakdown(rows: list[dict[str, Any]]) -> None:
-    print("| env | actions | raw env.step µs | physics alone µs | the compiled call µs | rest µs |")
+    print("| env | actions | raw env.step µs | physics alone µs | the rollout call µs | rest µs |")
     print("|" + "---|" * 6)
     for r in rows:
         print(
             f"| {r['env']} | {r['policy']} | {r['raw_env_us']:.1f} | {r['physics_us']:.1f} "
-            f"| {r['compiled_call_us']:.1f} | {r['rest_us']:.1f} |"
+            f"| {r['rollout_call_us']:.1f} | {r['rest_us']:.1f} |"
         )
 
 
@@ -261,15 +249,14 @@ def main() -> None:
         return
     rows = [measure(env_id, policy, args.steps, args.seed, args.chunk) for env_id in args.envs for policy in args.policies]
     header = "| env | actions | physics µs/step | raw env.step µs | ratio (chunk median) | gym.make env.step µs | ratio "
-    header += "| python calls env.step µs | ratio | physics warmstart on / off µs |"
+    header += "| physics warmstart on / off µs |"
     print(header)
-    print("|" + "---|" * 10)
+    print("|" + "---|" * 8)
     for r in rows:
         print(
             f"| {r['env']} | {r['policy']} | {r['physics_us']:.1f} | {r['raw_env_us']:.1f} "
             f"| {r['raw_ratio']:.2f}× ({r['raw_ratio_median_of_chunks']:.2f}×) "
             f"| {r['gym_make_env_us']:.1f} | {r['gym_make_ratio']:.2f}× "
-            f"| {r['python_calls_env_us']:.1f} | {r['python_calls_ratio']:.2f}× "
             f"| {r['physics_warmstart_on_us']:.1f} / {r['physics_warmstart_off_us']:.1f} |"
         )
     if args.json:

@@ -34,13 +34,13 @@ import gae_envs  # noqa: F401 (registers the robots)
 from sb3_gae import GAETRPO
 from sb3_gae.callbacks import DashboardCallback
 from sb3_gae.common.vec_env import GaeSB3VecEnv
-from sb3_gae.common.vec_normalize import compiled_vec_normalize
 
 
 def _eval_env(stats: str, venv: VecEnv) -> VecEnv:
     env = VecNormalize.load(stats, VecMonitor(venv))
-    env.training, env.norm_reward = False, False  # as rl-zoo3's evaluation env
-    return compiled_vec_normalize(env)
+    env.training = False  # as rl-zoo3's evaluation env
+    env.norm_reward = False
+    return env
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -73,9 +73,7 @@ def main(argv: list[str] | None = None) -> int:
         env.close()
 
     n_envs, n_steps, k = zoo_recipe(args.env)
-    train_env = compiled_vec_normalize(
-        VecNormalize.load(stats, VecMonitor(GaeSB3VecEnv(args.env, n_envs=n_envs, seed=args.seed)))
-    )
+    train_env = VecNormalize.load(stats, VecMonitor(GaeSB3VecEnv(args.env, n_envs=n_envs, seed=args.seed)))
     trainer = GAETRPO.load(weights, env=train_env, device="cpu", n_steps=n_steps, curvature_sub_sampling_factor=k, verbose=0)
     callback = DashboardCallback()
     trainer.learn(n_envs * n_steps, callback=callback, reset_num_timesteps=False)  # warm-up iteration

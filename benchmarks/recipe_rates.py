@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-from training_rate import NETWORK, before_tree_rate, physics_rates, run, zoo_normalize, zoo_recipe
+from training_rate import NETWORK, before_tree_rate, physics_rates, run, zoo_recipe
 
 from sb3_gae.callbacks import DashboardCallback
 from sb3_gae.common.vec_env import GaeSB3VecEnv
@@ -148,9 +148,9 @@ def _zoo_model(adapter: GaeSB3VecEnv, env_id: str, start: str, gait: str, seed: 
     _, n_steps, k = zoo_recipe(env_id)
     monitor = VecMonitor(adapter)
     if start == "scratch":
-        env = zoo_normalize(VecNormalize(monitor, norm_obs=True, norm_reward=False))
+        env = VecNormalize(monitor, norm_obs=True, norm_reward=False)
     else:
-        env = zoo_normalize(VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor))
+        env = VecNormalize.load(os.path.join(gait, "vecnormalize.pkl"), monitor)
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}
     kwargs["curvature_sub_sampling_factor"] = k
     model = algo_class("gae_trpo")("MlpPolicy", env, **kwargs)

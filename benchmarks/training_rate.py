@@ -98,15 +98,6 @@ def raw_env_rate(env_id: str, n_envs: int, seed: int, vec_env: str, steps: int, 
     return rate
 
 
-def zoo_normalize(env: Any) -> Any:
-    """What ``sb3-gae train`` makes of rl-zoo3's VecNormalize (``ResumableExperimentManager._maybe_normalize``)."""
-    try:
-        from sb3_gae.common.vec_normalize import compiled_vec_normalize
-    except ImportError:  # a --before-tree from before it
-        return env
-    return compiled_vec_normalize(env)
-
-
 def run(
     algo: str,
     env_id: str,
@@ -132,9 +123,9 @@ def run(
     callback = None
     if zoo_stack:
         if gait_model is None:
-            env = zoo_normalize(VecNormalize(env, norm_obs=True, norm_reward=False))
+            env = VecNormalize(env, norm_obs=True, norm_reward=False)
         else:
-            env = zoo_normalize(VecNormalize.load(os.path.join(gait_model, "vecnormalize.pkl"), env))
+            env = VecNormalize.load(os.path.join(gait_model, "vecnormalize.pkl"), env)
         callback = DashboardCallback()
     n_steps = (batch or args.n_steps) // n_envs
     kwargs: dict[str, Any] = {"n_steps": n_steps, "seed": args.seed, "device": "cpu", "policy_kwargs": dict(NETWORK)}

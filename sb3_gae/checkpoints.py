@@ -56,7 +56,6 @@ from sb3_gae.checkpoint_files import (
 )
 from sb3_gae.checkpoint_files import last_checkpoint as last_checkpoint  # where callers find it
 from sb3_gae.common.vec_env import zoo_env_role
-from sb3_gae.common.vec_normalize import compiled_vec_normalize
 
 CURVE_FILE = "curve.jsonl"
 DONE_FILE = "done.json"
@@ -399,14 +398,15 @@ class ResumableExperimentManager(ExperimentManager):
         return env
 
     def _maybe_normalize(self, env: VecEnv, eval_env: bool) -> VecEnv:
-        # rl-zoo3's VecNormalize (built, or loaded from a checkpoint), its per-step arithmetic compiled
+        # rl-zoo3's VecNormalize, built, or loaded from the checkpoint that the run resumes from
         if self.resume_from is None or not self.resume_from[1].get("vecnormalize"):
-            return compiled_vec_normalize(super()._maybe_normalize(env, eval_env))
+            return super()._maybe_normalize(env, eval_env)
         stats = os.path.join(self.save_path, f"rl_model_vecnormalize_{self.resume_from[0]}_steps.pkl")
         env = VecNormalize.load(stats, env)
         if eval_env:
-            env.training, env.norm_reward = False, False
-        return compiled_vec_normalize(env)
+            env.training = False
+            env.norm_reward = False
+        return env
 
     def create_callbacks(self) -> None:
         save_freq = self.save_freq  # in steps; rl-zoo3 divides it by n_envs for its own callback

@@ -7,7 +7,8 @@
     (:class:`gae_envs.tars.GaeTARSEnv`).
 
 Both episodes are truncated after 1000 steps of 0.01 s; ``gym.make(..., max_episode_steps=N)`` changes the cap.
-This package depends on gymnasium, mujoco, numpy and numba (the compiled step and reward terms), never on SB3 or torch.
+This package depends on gymnasium, mujoco, numpy and numba (the compiled loops around ``mujoco.rollout``), never on SB3
+or torch.
 """
 
 from gymnasium.envs.registration import register, registry

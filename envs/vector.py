@@ -170,6 +170,14 @@ class GaeVectorEnv(VectorEnv):
             shared = self.helper.arrays  # the state, controls and records live in the block shared with the helper
         #: the worlds' arrays and the rollout of this process's rows (MuJoCo's pool: nthread MjData, one per thread)
         self.worlds = Worlds(model, self.num_envs, self.frame_skip, self.template.layout, nthread=self.nthread, shared=shared)
+        self._name_arrays()
+        self._steps = 0  # steps since construction (named in a MuJoCo error)
+        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        #: the keys of a step's info (the single environment's)
+        self.info_keys = INFO_KEYS
+
+    def _name_arrays(self) -> None:
+        """This batch's names for the worlds' arrays (views), and its own per-world flags."""
         self._state = self.worlds.state  # FULLPHYSICS: time, qpos, qvel, (act, ...)
         self._control = self.worlds.control
         self._finite_state = self.worlds.finite_state  # the last finite [qpos, qvel] of each world
@@ -182,11 +190,7 @@ class GaeVectorEnv(VectorEnv):
         self._warned = self.worlds.warned  # worlds whose MuJoCo warning counters rose in this step
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._all = np.ones(self.num_envs, dtype=bool)
-        self._probe = mujoco.MjData(model)  # re-steps a world to read its counters (``_read_warnings``)
-        self._steps = 0  # steps since construction (named in a MuJoCo error)
-        self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
-        #: the keys of a step's info (the single environment's)
-        self.info_keys = INFO_KEYS
+        self._probe = mujoco.MjData(self.model)  # re-steps a world to read its counters (``_read_warnings``)
 
     # -------------------------------------------------------------------------------------------- reset
 

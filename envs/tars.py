@@ -50,18 +50,14 @@ class GaeTARSEnv(GaeLocomotionEnv):
     | 1     | axle y position                                            | m     |
     | 2     | axle z position (height; the fall criterion)               | m     |
     | 3-6   | axle orientation quaternion (w, x, y, z)                   |       |
-    | 7     | hinge_outer_left angle (block relative to the axle)        | rad   |
-    | 8     | hinge_inner_left angle                                     | rad   |
-    | 9     | hinge_inner_right angle                                    | rad   |
-    | 10    | hinge_outer_right angle                                    | rad   |
+    | 7-10  | hinge angles (block relative to the axle): outer left, inner left, inner right, outer right | rad |
     | 11-13 | axle linear velocity (x, y, z), world frame                | m/s   |
     | 14-16 | axle angular velocity (x, y, z), axle frame                | rad/s |
     | 17-20 | angular velocities of the hinges 7-10, in the same order   | rad/s |
 
     ## Rewards
-    ``reward = reward_forward + reward_ctrl + reward_impact + reward_alive``, each term in ``info``, computed
-    by :func:`gae_envs.terms.compute_step` from the MJCF's sensors after each of the ``frame_skip``
-    MuJoCo substeps:
+    The humanoid's reward, with the blocks for the feet: ``reward`` is the exact sum of the four terms below, each
+    in ``info``, which :func:`gae_envs.terms.compute_step` computes from the MJCF's sensors after every substep:
 
     - ``reward_forward = forward_reward_weight * x_velocity``, ``x_velocity`` the x velocity of the robot's
       centre of mass (``subtreelinvel`` of the axle) averaged over the substeps (m/s, positive forward).

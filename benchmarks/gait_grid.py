@@ -40,7 +40,7 @@ def evaluate_cells(grid: dict[str, Any], out: Path, episodes: int) -> dict[str, 
     """The evaluation of every finished cell, from ``evals/`` or made now (and written there)."""
     from gait_report import evaluate, find_files
 
-    from sb3_gae.checkpoints import run_dirs
+    from sb3_gae.runs import run_folders
 
     done = finished(out)
     warn_stale(grid, load_results(out, done))
@@ -53,7 +53,7 @@ def evaluate_cells(grid: dict[str, Any], out: Path, episodes: int) -> dict[str, 
             continue
         if cell.cell_id not in done:
             continue
-        found = run_dirs(str(out / "cells" / cell.cell_id), cell.algo.removeprefix("zoo:"), cell.env)
+        found = run_folders(str(out / "cells" / cell.cell_id), cell.algo.removeprefix("zoo:"), cell.env)
         if not found:
             print(f"{cell.cell_id}: finished, but its run folder is not here (cells/ is not committed): skipped")
             continue

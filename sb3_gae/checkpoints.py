@@ -26,10 +26,8 @@ Every ``sb3-gae train`` run goes through :class:`ResumableExperimentManager`:
 from __future__ import annotations
 
 import csv
-import glob
 import json
 import os
-import re
 import sys
 import time
 import zipfile
@@ -536,14 +534,3 @@ def activation(policy_kwargs: dict[str, Any]) -> type:
     from sb3_gae.common.policies import activation_class
 
     return activation_class(policy_kwargs["activation_fn"], "policy_kwargs.activation_fn")
-
-
-def run_dirs(folder: str, algo: str, env_id: str) -> list[str]:
-    """:return: run folders ``<folder>/<algo>/<env>_<n>``, by run number"""
-    from huggingface_sb3 import EnvironmentName
-
-    pattern = re.compile(rf"^{re.escape(str(EnvironmentName(env_id)))}_(\d+)$")
-    found = [
-        (int(m.group(1)), p) for p in glob.glob(os.path.join(folder, algo, "*")) if (m := pattern.match(os.path.basename(p)))
-    ]
-    return [p for _, p in sorted(found)]

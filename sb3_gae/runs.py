@@ -328,17 +328,23 @@ def _test_env(
 
 def run_folders(folder: str, algo: str, env_id: str) -> list[str]:
     """
+    The run folders of one algorithm and env, as rl-zoo3 names them: the one function that finds them (plots,
+    resume, sweeps).
+
     :param folder: the log folder given to ``train -f``
     :param algo: zoo algorithm name
     :param env_id: Gymnasium id
-    :return: the run folders ``<folder>/<algo>/<env>_<n>[_uuid]``, oldest first
+    :return: the folders ``<folder>/<algo>/<env>_<n>[_uuid]``, by run number ``n`` (the order rl-zoo3 made them)
     """
     from huggingface_sb3 import EnvironmentName
 
-    pattern = re.compile(rf"^{re.escape(str(EnvironmentName(env_id)))}_\d+(_.*)?$")
-    candidates = glob.glob(os.path.join(folder, algo, "*"))
-    runs = [path for path in candidates if os.path.isdir(path) and pattern.match(os.path.basename(path))]
-    return sorted(runs, key=os.path.getmtime)
+    pattern = re.compile(rf"^{re.escape(str(EnvironmentName(env_id)))}_(\d+)(_.*)?$")
+    found = []
+    for path in glob.glob(os.path.join(folder, algo, "*")):
+        match = pattern.match(os.path.basename(path))
+        if match and os.path.isdir(path):
+            found.append((int(match.group(1)), path))
+    return [path for _, path in sorted(found)]
 
 
 def plot_runs(

@@ -88,7 +88,7 @@ def test_a_real_cell_is_evaluated_as_an_independent_rollout(tmp_path):
 
     import gae_envs  # noqa: F401
     from sb3_gae import GAETRPO
-    from sb3_gae.checkpoints import run_dirs
+    from sb3_gae.runs import run_folders
 
     path = tmp_path / "one.yml"
     one_cell = GRID.format(steps=256, params=", n_steps: 128").replace("seeds: 2", "seeds: 1")
@@ -99,7 +99,7 @@ def test_a_real_cell_is_evaluated_as_an_independent_rollout(tmp_path):
     assert gait_grid.main([str(path), "--out", str(out), "--episodes", "2"]) == 0
     saved = json.loads((out / "evals" / f"{cell.cell_id}.json").read_text())
 
-    (run_dir,) = run_dirs(str(out / "cells" / cell.cell_id), "gae_trpo", "GaeTARS-v0")
+    (run_dir,) = run_folders(str(out / "cells" / cell.cell_id), "gae_trpo", "GaeTARS-v0")
     model = GAETRPO.load(f"{run_dir}/GaeTARS-v0.zip", device="cpu")
     env = gym.make("GaeTARS-v0")
     for episode, seed in zip(saved["episodes"], (1000, 1001), strict=True):

@@ -48,10 +48,11 @@ def train_command(cell: Cell, grid: dict[str, Any], folder: Path) -> list[str]:
     conf = folder / "conf.yml"
     folder.mkdir(parents=True, exist_ok=True)
     entry = zoo_entry(cell)
-    from sb3_gae.checkpoints import last_checkpoint, run_dirs
+    from sb3_gae.checkpoints import last_checkpoint
+    from sb3_gae.runs import run_folders
 
     # a checkpoint that `sb3-gae train --resume` would continue from
-    if conf.exists() and any(last_checkpoint(d) for d in run_dirs(str(folder), algo, cell.env)):
+    if conf.exists() and any(last_checkpoint(d) for d in run_folders(str(folder), algo, cell.env)):
         before = (yaml.safe_load(conf.read_text()) or {}).get(cell.env, {})
         keys = changed_keys(before, entry)
         if keys:
@@ -81,9 +82,9 @@ def run_train(cell: Cell, grid: dict[str, Any], folder: Path) -> Path:
     if proc.returncode != 0:
         tail = log.read_text(errors="replace").strip().splitlines()[-8:]
         raise CellFailed(f"sb3-gae train exited with {proc.returncode}: " + " | ".join(tail))
-    from sb3_gae.checkpoints import run_dirs
+    from sb3_gae.runs import run_folders
 
-    found = run_dirs(str(folder), cell.algo.removeprefix("zoo:"), cell.env)
+    found = run_folders(str(folder), cell.algo.removeprefix("zoo:"), cell.env)
     if not found:
         raise CellFailed(f"sb3-gae train wrote no run folder under {folder}")
     return Path(found[-1])

@@ -9,13 +9,17 @@ the same whichever path steps it. The paths:
 
 - ``compiled``: the Numba kernel calling MuJoCo's C functions (``gae_envs.physics.COMPILED_STEP = True``);
 - ``python``: the MuJoCo calls from Python (``mujoco.mj_step`` per substep, ``mj_getState``), then the terms;
-- ``rollout``: one ``mujoco.rollout`` call for the world (a batch of one), then the terms.
+- ``rollout``: one ``mujoco.rollout`` call for the world (a batch of one), then the terms: the env's own path
+  now, and in an earlier checkout the prototype ``_rollout_physics`` below.
 
-Each path's wall time per segment (collection and training) and collection time alone are recorded, with the
-machine's load average before and after. ``--variants`` picks the paths this checkout has.
+Each path's process CPU time per segment (collection and training), collection CPU time and wall time are recorded, with the
+machine's load average. ``--variants`` picks the paths a checkout has: since the single env steps as a batch of
+one, only ``rollout``; ``compiled`` and ``python`` need an earlier checkout's ``gae_envs`` on ``PYTHONPATH``. The
+committed result (``benchmarks/results/speed/single_env_path.json``) ran one path per process, alternating::
 
-    OMP_NUM_THREADS=1 python benchmarks/single_env_path.py --rounds 3 --segment 10240 \
-        --json benchmarks/results/speed/single_env_path.json
+    OMP_NUM_THREADS=1 PYTHONPATH=<checkout> python benchmarks/single_env_path.py --variants <path> --rounds 1 \
+        --segment 16384 --warmup 2048 --append runs.jsonl
+    python benchmarks/single_env_path.py --variants compiled python rollout --summarize runs.jsonl --json out.json
 """
 
 from __future__ import annotations
@@ -146,7 +150,7 @@ def summarize(records: list[dict[str, Any]], variants: list[str]) -> dict[str, A
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env", default="GaeHumanoid-v0", choices=gae_envs.ENV_IDS)
-    parser.add_argument("--variants", nargs="+", default=["compiled", "python", "rollout"])
+    parser.add_argument("--variants", nargs="+", default=["rollout"])
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--segment", type=int, default=10240, help="timesteps per path per round (x n_steps 2048)")
     parser.add_argument("--warmup", type=int, default=2048)

@@ -88,9 +88,13 @@ class GaeLocomotionEnv(MujocoEnv, EzPickle):
         unknown = set(defaults) - set(signature.parameters)
         if unknown:
             raise TypeError(f"{cls.__name__}.defaults names no keyword argument of GaeLocomotionEnv: {sorted(unknown)}")
-        robot = signature.replace(
-            parameters=[p.replace(default=defaults.get(p.name, p.default)) for p in signature.parameters.values()]
-        )
+        parameters = []
+        for parameter in signature.parameters.values():
+            if parameter.name in defaults:  # the robot's default: the annotation without the base's "| None"
+                annotation = str(parameter.annotation).replace(" | None", "")
+                parameter = parameter.replace(default=defaults[parameter.name], annotation=annotation)
+            parameters.append(parameter)
+        robot = signature.replace(parameters=parameters)
 
         def __init__(self: GaeLocomotionEnv, *args: Any, **keywords: Any) -> None:
             bound = robot.bind(self, *args, **keywords)

@@ -8,6 +8,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # headless rendering; must be set bef
 
 import copy
 import dataclasses
+import inspect
 import pickle
 import subprocess
 import sys
@@ -22,7 +23,7 @@ import gae_envs
 from gae_envs.base import GaeLocomotionEnv
 from gae_envs.humanoid import GaeHumanoidEnv
 from gae_envs.tars import GaeTARSEnv
-from gae_envs.terms import StepTerms, compute_step, validate_env_kwargs
+from gae_envs.terms import RewardCoefficients, StepTerms, compute_step, validate_env_kwargs
 from gae_envs.worlds import INSTABILITY_WARNINGS
 
 ENV_IDS = ["GaeHumanoid-v0", "GaeTARS-v0"]
@@ -785,6 +786,27 @@ BAD_KWARGS = (
 def test_bad_keyword_raises_value_error_naming_it(env_id, name, value):
     with pytest.raises(ValueError, match=name):
         gym.make(env_id, **{name: value})
+
+
+def test_the_coefficients_are_one_dataclass_the_envs_share(env_id="GaeTARS-v0"):
+    """Every keyword of RewardCoefficients is an env keyword; the env's coefs are one RewardCoefficients, which refuses
+    a bad value naming the field; the robots declare only their model, root and defaults."""
+    env = make_unwrapped(env_id, alive_reward=0.25)
+    assert isinstance(env.coefs, RewardCoefficients) and env.coefs.alive_reward == 0.25
+    names = [field.name for field in dataclasses.fields(RewardCoefficients)]
+    for cls in (GaeHumanoidEnv, GaeTARSEnv):
+        parameters = inspect.signature(cls.__init__).parameters
+        assert set(names) <= set(parameters)
+        for name, value in cls.defaults.items():
+            assert parameters[name].default == value and "None" not in str(parameters[name].annotation)
+        assert parameters["xml_file"].default.endswith(cls.model_file)
+        assert cls.__init__.__qualname__ == f"{cls.__qualname__}.__init__"  # its own, made from the base's
+    with pytest.raises(ValueError, match="alive_reward"):
+        RewardCoefficients(**{**dataclasses.asdict(env.coefs), "alive_reward": -1.0})
+    with pytest.raises(ValueError, match="terminate_when_fallen"):
+        RewardCoefficients(**{**dataclasses.asdict(env.coefs), "terminate_when_fallen": 1})
+    with pytest.raises(TypeError, match="no_such_keyword"):
+        type("BadRobot", (GaeLocomotionEnv,), {"model_file": "gae_tars.xml", "defaults": {"no_such_keyword": 1.0}})
 
 
 def test_validation_is_one_function():

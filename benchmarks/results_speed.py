@@ -263,8 +263,9 @@ def env_step_study() -> Study:
         title="The single env step against its physics",
         compared=(
             "The robots' `env.step` against `mj_step × frame_skip` alone on the same states, in one window: the compiled "
-            "step (opt-in, `gae_envs.physics.COMPILED_STEP`), the same step making its MuJoCo calls from Python (the "
-            "default since these runs), and the code before the compiled step."
+            "step, the same step making its MuJoCo calls from Python, and the code before the compiled step. Both of the "
+            "first two are gone since: the single env now steps as a batch of one through the batched env's "
+            "`mujoco.rollout` call, which trained SB3 PPO as fast as either (`benchmarks/results/speed/single_env_path.json`)."
         ),
         files=[
             rel(folder / "compiled_idle.json"),

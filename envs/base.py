@@ -43,10 +43,10 @@ def asset_path(file_name: str) -> str:
 class GaeLocomotionEnv(MujocoEnv, EzPickle):
     """Base class of ``GaeHumanoid`` and ``GaeTARS``; not registered itself.
 
-    A robot (a subclass) sets :attr:`root_body`, :attr:`model_file` and :attr:`defaults` (the keyword arguments
+    A robot (a subclass) sets ``root_body``, ``model_file`` and ``defaults`` (the keyword arguments
     whose defaults are its own; None below: the robot's); its MJCF declares the sensors
     :class:`gae_envs.terms.SensorLayout` reads. Every argument is passed to ``EzPickle`` by keyword (``pickle`` and
-    :func:`copy.deepcopy` rebuild the env from them). The observation is the full MuJoCo state
+    ``copy.deepcopy`` rebuild the env from them). The observation is the full MuJoCo state
     ``concatenate([qpos, qvel])``, as in the paper's state dimensions.
 
     :param xml_file: absolute path of the MJCF model
@@ -81,7 +81,7 @@ class GaeLocomotionEnv(MujocoEnv, EzPickle):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         """Give a robot its ``__init__``: :class:`GaeLocomotionEnv`'s, whose signature shows the robot's defaults
-        (``xml_file`` from :attr:`model_file`, the rest from :attr:`defaults`) and which fills them in."""
+        (``xml_file`` from ``model_file``, the rest from ``defaults``) and which fills them in."""
         super().__init_subclass__(**kwargs)
         signature = inspect.signature(GaeLocomotionEnv.__init__)
         defaults = {"xml_file": asset_path(cls.model_file), **cls.defaults}

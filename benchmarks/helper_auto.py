@@ -4,9 +4,10 @@ The physics helper's ``auto`` rule on this machine: the documented command alone
 
 Each case starts its ``sb3-gae train --algo gae_trpo --env GaeHumanoid-v0 -n STEPS`` process(es) at the same time
 and reads each process's training rate from the last ``time/fps`` row it prints (startup excluded); a case's rate
-is the sum over its processes. With two processes on two cores, ``on`` gives each its helper (four spinning
-processes on two cores), while ``auto`` gives a helper only where a core is free (one of the two). The cases run
-in turns, ``--repeats`` times, so that a drift of the machine touches every case alike.
+is the sum over its processes. Two at once run one torch thread each, as a sweep's workers do. With two processes
+on two cores, ``on`` gives each its helper (four spinning processes on two cores), while ``auto`` gives a helper
+only where a core is free (one of the two). The cases run in turns, ``--repeats`` times, so that a drift of the
+machine touches every case alike.
 
     OMP_NUM_THREADS=2 MUJOCO_GL=egl python benchmarks/helper_auto.py --steps 163840 --repeats 2 \
         --out benchmarks/results/speed/helper_auto.json
@@ -63,8 +64,14 @@ def _fps(output: str) -> float:
 
 
 def run_case(processes: int, helper: str, steps: int, slots: Path) -> dict[str, object]:
-    """Start ``processes`` trainings at once; :return: each one's last fps and whether it said it had the helper."""
+    """
+    Start ``processes`` trainings at once; :return: each one's last fps and whether it had the helper. One process
+    runs torch on the threads it is given (``OMP_NUM_THREADS``); several run one torch thread each, as a sweep's
+    workers do (``OMP_NUM_THREADS=1``: with more, their torch threads alone oversubscribe the cores).
+    """
     env = {**os.environ, "GAE_ENVS_CPU_SLOTS": str(slots)}
+    if processes > 1:
+        env["OMP_NUM_THREADS"] = "1"
     with tempfile.TemporaryDirectory() as tmp:
         procs = [
             subprocess.Popen(

@@ -7,20 +7,26 @@ the helper, waiting for the next step), so ``auto`` turns it on only when two co
 two CPU slots (:func:`gae_envs.helper.claim_cpu_slots`: one ``flock``-ed file per core this process may run on,
 shared by every process of the user) and holds them for the whole run. Where fewer are free (another
 ``sb3-gae train`` with its helper on the same cores, a sweep's other worker) it leaves the helper off and says
-why on stderr. ``on`` claims the slots it can get (so that an ``auto`` run beside it sees them taken) and is on
-either way; ``off`` claims none.
+why on stderr. ``sb3-gae sweep run --workers N`` tells its cells that N trainers share the machine
+(:data:`TRAINERS_ENV`): ``auto`` then needs 2 N cores, so that the workers' trainers and helpers never outnumber
+them (measured with ``benchmarks/helper_auto.py``: two trainers on 2 cores made 36 300 steps/s without a helper,
+28 400 with one of them using it, 13 900 with both). ``on`` claims the slots it can get (so that an ``auto`` run
+beside it sees them taken) and is on either way; ``off`` claims none.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 from collections.abc import Iterator
 
-__all__ = ["CHOICES", "physics_helper"]
+__all__ = ["CHOICES", "TRAINERS_ENV", "physics_helper"]
 
 #: the values of ``--physics-helper``
 CHOICES = ("auto", "on", "off")
+#: the environment variable that says how many trainers share this machine's cores (set by ``sb3-gae sweep run``)
+TRAINERS_ENV = "SB3_GAE_TRAINERS"
 
 
 @contextlib.contextmanager
@@ -53,6 +59,15 @@ def physics_helper(value: str, algo: str, env_id: str, batched: bool) -> Iterato
         yield False
         return
     total = gae_envs.vector.available_cores()
+    trainers = _trainers()
+    if value == "auto" and total < 2 * trainers:
+        print(
+            f"sb3-gae train: --physics-helper auto: off, {trainers} trainers share the {total} cores this process may "
+            f"run on ({TRAINERS_ENV}); a helper needs a core of its own",
+            file=sys.stderr,
+        )
+        yield False
+        return
     slots = claim_cpu_slots(2, total=total) if usable else None
     if slots is None and value == "on" and usable:
         slots = claim_cpu_slots(1, total=total)
@@ -72,3 +87,11 @@ def physics_helper(value: str, algo: str, env_id: str, batched: bool) -> Iterato
     finally:
         if slots is not None:
             slots.release()
+
+
+def _trainers() -> int:
+    """How many trainers share this machine (:data:`TRAINERS_ENV`, default 1)."""
+    value = os.environ.get(TRAINERS_ENV, "1")
+    if not value.isdigit() or int(value) < 1:
+        raise ValueError(f"{TRAINERS_ENV} must be a positive integer (the trainers sharing this machine), got {value!r}")
+    return int(value)

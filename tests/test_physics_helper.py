@@ -284,3 +284,43 @@ def test_train_refuses_a_bad_helper_value(capsys: Any) -> None:
 
     assert cli.train(["--env", "GaeHumanoid-v0", "--physics-helper", "maybe"]) == 2
     assert "--physics-helper must be auto, on or off, got 'maybe'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("trainers", "cores", "expected"), [("1", 2, True), ("2", 2, False), ("2", 4, True), ("3", 4, False)])
+def test_auto_counts_a_sweeps_trainers(
+    monkeypatch: Any, tmp_path: Any, capsys: Any, trainers: str, cores: int, expected: bool
+) -> None:
+    """`sb3-gae sweep run --workers N` sets SB3_GAE_TRAINERS=N: auto gives a helper only where 2 N cores are there."""
+    from sb3_gae.physics_helper_option import TRAINERS_ENV, physics_helper
+
+    monkeypatch.setenv("GAE_ENVS_CPU_SLOTS", str(tmp_path))
+    monkeypatch.setenv(TRAINERS_ENV, trainers)
+    monkeypatch.setattr("gae_envs.vector.available_cores", lambda: cores)
+    monkeypatch.setattr("gae_envs.helper.supported", lambda: True)
+    with physics_helper("auto", "gae_trpo", "GaeHumanoid-v0", batched=True) as on:
+        assert on is expected
+    if not expected:
+        assert f"{trainers} trainers share the {cores} cores" in capsys.readouterr().err
+    monkeypatch.setenv(TRAINERS_ENV, "0")
+    with pytest.raises(ValueError, match=TRAINERS_ENV), physics_helper("auto", "gae_trpo", "GaeHumanoid-v0", batched=True):
+        pass
+
+
+def test_a_sweep_tells_its_cells_how_many_trainers_share_the_machine(tmp_path: Any) -> None:
+    """The sweep command sets SB3_GAE_TRAINERS to its --workers for the cells it starts (read back from a cell's env)."""
+    import subprocess
+    import sys
+
+    grid = tmp_path / "g.yml"
+    grid.write_text("name: t\nenvs: [CartPole-v1]\nn_timesteps: 64\nseeds: 1\nvariants:\n  - {label: r, algo: random}\n")
+    code = (
+        "import os, sys; import sb3_gae.sweeps.runner as r; from sb3_gae.physics_helper_option import TRAINERS_ENV;"
+        "r.run_local = lambda *a, **k: print(os.environ[TRAINERS_ENV]) or 0;"
+        "from sb3_gae.sweeps.cli import main; sys.exit(main(['run', sys.argv[1], '--out', sys.argv[2], '--workers', '2']))"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "SB3_GAE_TRAINERS"}
+    result = subprocess.run(
+        [sys.executable, "-c", code, str(grid), str(tmp_path / "out")], capture_output=True, text=True, env=env
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split()[0] == "2"

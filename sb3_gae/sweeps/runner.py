@@ -15,6 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from sb3_gae.physics_helper_option import TRAINERS_ENV
 from sb3_gae.sweeps.cell import CellFailed, child_preexec, run_cell
 from sb3_gae.sweeps.grid import cells
 from sb3_gae.sweeps.results import finished
@@ -191,6 +192,9 @@ def run(grid_path: str, grid: dict[str, Any], out: Path, args: argparse.Namespac
     :return: the workers' exit status, 130 when stopped
     """
     out.mkdir(parents=True, exist_ok=True)
+    # the cells' `sb3-gae train --physics-helper auto` counts this machine's workers as trainers sharing its cores
+    # (a worker process started by this one inherits the count of the command the user ran)
+    os.environ.setdefault(TRAINERS_ENV, str(max(1, args.workers)))
     stop = Stop()
     previous = signal.signal(signal.SIGTERM, stop.handler)
     try:

@@ -129,6 +129,7 @@ def test_enjoy_loads_the_run(runs):
     assert "Mean reward:" in result.stdout
 
 
+@pytest.mark.slow  # about 9 s: renders and encodes a video
 def test_record_video_writes_mp4(runs, tmp_path):
     import imageio.v3 as iio
 
@@ -167,6 +168,7 @@ def test_rl_zoo3_plots_read_our_runs(runs):
     check(subprocess.run(command, cwd=runs, env=env, capture_output=True, text=True, timeout=120))
 
 
+@pytest.mark.slow  # 15-30 s: Optuna studies in subprocesses
 @pytest.mark.parametrize(("storage", "runners", "trials_each"), [("journal", 1, 2), ("rdb", 2, 1)])
 def test_optimize_with_storage(tmp_path, storage, runners, trials_each):
     """-optimize with a journal file (2 trials), and two runners sharing one study through an RDB URL (sqlite)."""

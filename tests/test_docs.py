@@ -146,6 +146,7 @@ def broken_internal_links(site: Path) -> list[str]:
     return broken
 
 
+@pytest.mark.slow  # about 15 s: the whole Sphinx build (`make docs` builds it too)
 def test_docs_build_with_warnings_as_errors_and_links_resolve(tmp_path):
     try:
         import myst_parser  # noqa: F401

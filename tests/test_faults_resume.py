@@ -246,6 +246,7 @@ def test_resume_without_a_checkpoint_keeps_the_folder(tmp_path, runs):
     assert "CartPole-v1_1" in warning and "no checkpoint" in warning and "CartPole-v1_2" in warning
 
 
+@pytest.mark.slow  # about 13 s: a training run and five resumes
 def test_damaged_newest_checkpoints_are_skipped(tmp_path, runs):
     """Five damaged newest checkpoints, one kind of damage each: each is named, the sixth newest is used."""
     folder = tmp_path / "logs"

@@ -29,6 +29,10 @@ path does not know (gSDE, squashed outputs, custom modules inside the MLP, non-f
 a custom buffer ``add``) falls back to the generic SB3 calls for that part, or to SB3's collector
 altogether.
 
+It is a second collector, so it must pay: end to end it made ``sb3-gae train --algo gae_trpo --env Hopper-v5``
+1.49x as fast as SB3's collector and the ``GaeHumanoid-v0`` gait command 1.25x (``benchmarks/fast_rollouts_ab.py``,
+``benchmarks/results/speed/fast_rollouts_ab.json``); ``GAETRPO(fast_rollouts=False)`` is the one switch back.
+
 The collector reproduces SB3 2.9's ``OnPolicyAlgorithm.collect_rollouts``, ``RolloutBuffer.add`` (inlined on
 the batched path) and ``ActorCriticPolicy.forward``; setup.cfg pins ``stable-baselines3`` to that minor
 series and a test fails when their source changes.

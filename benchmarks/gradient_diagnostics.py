@@ -123,9 +123,20 @@ def run_task(task: Task, out_dir: str, seed: int) -> None:
 
 
 SUMMARY_KEYS = (
-    "gamma", "estimator", "lam", "rel_variance", "rel_bias2", "rel_mse", "bias2_raw", "bias2_floor", "ref_norm2",
-    "bias_z2", "cosine", "cosine_batch", "cosine_gamma_ref",
-)  # fmt: skip
+    "gamma",
+    "estimator",
+    "lam",
+    "rel_variance",
+    "rel_bias2",
+    "rel_mse",
+    "bias2_raw",
+    "bias2_floor",
+    "ref_norm2",
+    "bias_z2",
+    "cosine",
+    "cosine_batch",
+    "cosine_gamma_ref",
+)
 
 
 def summary_rows(out_dir: str, envs: list[str]) -> list[dict]:
@@ -171,8 +182,14 @@ def plot_summary(rows: list[dict], path: str, gamma: float = 0.99) -> None:
                 x, [r["rel_variance"] for r in gae], "o" + style, color="C0", label=f"variance, {checkpoint} (EV {ev:.2f})"
             )
             ax.plot(x, np.array([r["bias2_raw"] for r in gae]) / norm, "s" + style, color="C3", label=f"bias², {checkpoint}")
-            ax.plot(x, np.array([r["bias2_floor"] for r in gae]) / norm, ":" if checkpoint == "late" else "-.", color="grey",
-                    lw=1, label=f"bias² noise floor, {checkpoint}")  # fmt: skip
+            ax.plot(
+                x,
+                np.array([r["bias2_floor"] for r in gae]) / norm,
+                ":" if checkpoint == "late" else "-.",
+                color="grey",
+                lw=1,
+                label=f"bias² noise floor, {checkpoint}",
+            )
             ax.set_xticks(x, [f"{r['lam']:g}" for r in gae])
         ax.set_yscale("log")
         ax.set_xlabel("λ")

@@ -109,9 +109,17 @@ def summarize(study: optuna.Study, out: Path, top: int = 5) -> dict[str, Any]:
         writer.writerow(["number", "state", "value", "duration_s", "last_step", "enqueued", *names])
         for trial in trials:
             last = max(trial.intermediate_values) if trial.intermediate_values else ""
-            writer.writerow([trial.number, trial.state.name, trial.value, _duration_s(trial), last,
-                             trial.user_attrs.get("enqueued", ""),
-                             *(trial.params.get(name, "") for name in names)])  # fmt: skip
+            writer.writerow(
+                [
+                    trial.number,
+                    trial.state.name,
+                    trial.value,
+                    _duration_s(trial),
+                    last,
+                    trial.user_attrs.get("enqueued", ""),
+                    *(trial.params.get(name, "") for name in names),
+                ]
+            )
     complete = sorted(
         (t for t in trials if t.state == TrialState.COMPLETE and t.value is not None),
         key=lambda t: -float(t.value),  # type: ignore[arg-type]

@@ -325,9 +325,16 @@ def test_every_estimator_sees_the_same_batches(monkeypatch):
     model = make_model(wrapper=CountingEnv)
     lambdas, gammas, k, chunks = (0.0, 0.9, 1.0), (0.8, 0.99), 5, 3
     result = diag.gradient_diagnostics(
-        model, model.get_env(), lambdas=lambdas, gammas=gammas, n_batches=k, n_steps=N_STEPS,
-        reference_steps=3 * N_STEPS, reference_chunks=chunks, seed=0,
-    )  # fmt: skip
+        model,
+        model.get_env(),
+        lambdas=lambdas,
+        gammas=gammas,
+        n_batches=k,
+        n_steps=N_STEPS,
+        reference_steps=3 * N_STEPS,
+        reference_chunks=chunks,
+        seed=0,
+    )
     # the environment was stepped once per sample: no batch was collected again for another λ or γ
     expected = (3 * N_STEPS + k * N_STEPS) * N_ENVS
     assert CountingEnv.steps == expected == result.metadata["env_steps"]

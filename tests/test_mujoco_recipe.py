@@ -49,8 +49,9 @@ def build(env: str, conf: Path, folder: Path) -> GAETRPO:
     from sb3_gae.zoo import register
 
     register()
-    manager = ResumableExperimentManager(argparse.Namespace(), "gae_trpo", env, str(folder), eval_freq=-1,
-                                         config=str(conf), verbose=0, seed=3)  # fmt: skip
+    manager = ResumableExperimentManager(
+        argparse.Namespace(), "gae_trpo", env, str(folder), eval_freq=-1, config=str(conf), verbose=0, seed=3
+    )
     model, _ = manager.setup_experiment()
     return model
 
@@ -59,8 +60,12 @@ def build(env: str, conf: Path, folder: Path) -> GAETRPO:
 def test_recipe_states_the_entries(env):
     """Every -v5 entry is the recipe (docs/zoo.md's wording, built from the zoo's TRPO entry), a tuned one with only
     its best trial's parameters changed; nothing else differs (the entry's own keys: the recipe's, the defaults')."""
-    assert action_dims(env) == {"InvertedPendulum-v5": 1, "Hopper-v5": 3, "Walker2d-v5": 6, "HalfCheetah-v5": 6,
-                                "Ant-v5": 8, "Humanoid-v5": 17}[env]  # fmt: skip
+    assert (
+        action_dims(env)
+        == {"InvertedPendulum-v5": 1, "Hopper-v5": 3, "Walker2d-v5": 6, "HalfCheetah-v5": 6, "Ant-v5": 8, "Humanoid-v5": 17}[
+            env
+        ]
+    )
     gae, expected = entry("gae_trpo", env), recipe(env)
     assert gae.get("vf_optimizer", "trust_region") == "trust_region" and "vf_steps" not in gae
     if env in TUNED_ENVS:
@@ -84,8 +89,21 @@ def test_recipe_builds_the_ablation_variant_it_comes_from(env, tmp_path):
     models = [build(env, confs[0], tmp_path / "a"), build(env, confs[1], tmp_path / "b")]
     try:
         ablated, zoo = models
-        for key in ("n_steps", "n_envs", "gamma", "gae_lambda", "vf_lambda", "target_kl", "cg_damping", "cg_max_steps",
-                    "vf_optimizer", "vf_target_kl", "vf_steps", "sub_sampling_factor", "normalize_advantage"):  # fmt: skip
+        for key in (
+            "n_steps",
+            "n_envs",
+            "gamma",
+            "gae_lambda",
+            "vf_lambda",
+            "target_kl",
+            "cg_damping",
+            "cg_max_steps",
+            "vf_optimizer",
+            "vf_target_kl",
+            "vf_steps",
+            "sub_sampling_factor",
+            "normalize_advantage",
+        ):
             assert getattr(zoo, key) == getattr(ablated, key), key
         assert type(zoo.env).__name__ == type(ablated.env).__name__ and zoo.env.norm_reward == ablated.env.norm_reward
         hidden = [type(m) for m in zoo.policy.mlp_extractor.policy_net]

@@ -34,10 +34,30 @@ def train_args(folder: Path) -> list[str]:
     entry = {"policy": "MlpPolicy", "n_timesteps": STEPS, "n_steps": N_STEPS, "normalize": True}
     conf.write_text(yaml.safe_dump({"CartPole-v1": entry}))
     return [
-        sys.executable, "-m", "sb3_gae", "train", "--env", "CartPole-v1", "-f", str(folder), "-conf", str(conf),
-        "--seed", "3", "--device", "cpu", "--save-freq", str(SAVE), "-tb", str(folder / "tb"),
-        "--eval-freq", str(SAVE), "--eval-episodes", "2", "--resume",
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "sb3_gae",
+        "train",
+        "--env",
+        "CartPole-v1",
+        "-f",
+        str(folder),
+        "-conf",
+        str(conf),
+        "--seed",
+        "3",
+        "--device",
+        "cpu",
+        "--save-freq",
+        str(SAVE),
+        "-tb",
+        str(folder / "tb"),
+        "--eval-freq",
+        str(SAVE),
+        "--eval-episodes",
+        "2",
+        "--resume",
+    ]
 
 
 def wait_for_checkpoint(run_dir: Path, steps: int, proc: subprocess.Popen) -> None:
@@ -76,8 +96,24 @@ def test_killed_train_resumes_whole(tmp_path):
 
     # the last checkpoint loads back with its own VecNormalize statistics (rl-zoo3's plain checkpoints had none)
     enjoy = subprocess.run(
-        [sys.executable, "-m", "sb3_gae", "enjoy", "--env", "CartPole-v1", "-f", str(folder), "--load-last-checkpoint",
-         "--no-render", "-n", "50"], capture_output=True, text=True, timeout=120)  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "sb3_gae",
+            "enjoy",
+            "--env",
+            "CartPole-v1",
+            "-f",
+            str(folder),
+            "--load-last-checkpoint",
+            "--no-render",
+            "-n",
+            "50",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert enjoy.returncode == 0, enjoy.stderr
     _, env, _, _ = load_trained_agent("gae_trpo", "CartPole-v1", str(folder), load_last_checkpoint=True)
     saved = VecNormalize.load(str(run_dir / f"rl_model_vecnormalize_{checkpoint}_steps.pkl"), env.venv)
@@ -200,9 +236,13 @@ def test_evaluation_env_gets_the_entry_env_kwargs(tmp_path):
     """An entry's ``env_kwargs`` reach the evaluation env too (rl-zoo3 2.9 gave them only to the training envs):
     with the robots' observation without x-y (19 dims instead of 21), evaluating on the full-state env would fail."""
     entry = {
-        "policy": "MlpPolicy", "n_timesteps": 256, "n_envs": 2, "n_steps": 64, "normalize": True,
+        "policy": "MlpPolicy",
+        "n_timesteps": 256,
+        "n_envs": 2,
+        "n_steps": 64,
+        "normalize": True,
         "env_kwargs": {"exclude_current_positions_from_observation": True, "max_episode_steps": 40},
-    }  # fmt: skip
+    }
     conf = tmp_path / "conf.yml"
     conf.write_text(yaml.safe_dump({"GaeTARS-v0": entry}))
     args = ["train", "--env", "GaeTARS-v0", "-f", str(tmp_path), "-conf", str(conf), "--seed", "0", "--device", "cpu"]

@@ -11,10 +11,12 @@ EXTRAS ?= test
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 
+# setuptools tells every editable install of a remapped folder (envs/ -> gae_envs) that it uses a meta path
+# finder: information only, silenced (PYTHONWARNINGS) so that the install is quiet.
 install: $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet "$(TORCH)"
-	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	PYTHONWARNINGS=ignore $(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
 
 run: install
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(BIN)/sb3-gae quickstart

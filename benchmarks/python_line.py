@@ -14,8 +14,9 @@ Each final model then plays ``--episodes`` deterministic episodes through ``gait
 alone (its VecNormalize statistics are inside), the command's with its run's ``vecnormalize.pkl``. Against the
 target of ``gait_grid.TARGETS`` (≥ 800 steps at ≥ 1.0 m/s).
 
-One result file per run, ``--out``/``<snippet|train>_seed<S>.json``, written when its evaluation is done; a run
-with a result is skipped, a trained run (``runs/<name>/trained.json``) is only evaluated again, an unfinished one
+``--jobs 2`` trains two runs at once, in the order snippet 0, command 0, snippet 1, ...: each seed's pair then shares
+the machine alike. One result file per run, ``--out``/``<snippet|train>_seed<S>.json``, written when its evaluation
+is done; a run with a result is skipped, a trained run (``runs/<name>/trained.json``) is only evaluated again, an unfinished one
 starts again from scratch. The wall times and metrics are printed side by side and written to ``summary.md``.
 """
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import re
 import shlex
@@ -30,6 +32,7 @@ import shutil
 import subprocess
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -190,6 +193,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=10, help="deterministic evaluation episodes per run")
     parser.add_argument("--out", type=Path, default=HERE / "results" / "python_line")
     parser.add_argument("--train-args", default="", help="options appended to the sb3-gae train command")
+    parser.add_argument("--jobs", type=int, default=1, help="runs trained at once, in separate processes (1 or 2)")
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error(f"--steps must be >= 1, got {args.steps}")
@@ -197,8 +201,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
     if len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
         parser.error(f"--seeds must be distinct non-negative integers, got {args.seeds}")
+    if args.jobs not in (1, 2):
+        parser.error(f"--jobs must be 1 or 2, got {args.jobs}")
     args.out.mkdir(parents=True, exist_ok=True)
-    results = {(kind, seed): run(kind, seed, args, code) for seed in args.seeds for kind in ("snippet", "train")}
+    keys = [(kind, seed) for seed in args.seeds for kind in ("snippet", "train")]
+    if args.jobs == 1:
+        results = {key: run(*key, args, code) for key in keys}
+    else:
+        with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {key: pool.submit(run, *key, args, code) for key in keys}
+            results = {key: future.result() for key, future in futures.items()}
     text = table(results, args.seeds)
     (args.out / "summary.md").write_text(text)
     print(text)

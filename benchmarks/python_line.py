@@ -15,8 +15,11 @@ alone (its VecNormalize statistics are inside), the command's with its run's ``v
 target of ``gait_grid.TARGETS`` (≥ 800 steps at ≥ 1.0 m/s).
 
 ``--jobs 2`` trains two runs at once, in the order snippet 0, command 0, snippet 1, ...: each seed's pair then shares
-the machine alike. One result file per run, ``--out``/``<snippet|train>_seed<S>.json``, written when its evaluation
-is done; a run with a result is skipped, a trained run (``runs/<name>/trained.json``) is only evaluated again, an unfinished one
+the machine alike, and both are told that two trainers share it (``SB3_GAE_TRAINERS=2``, as ``sb3-gae sweep run
+--workers 2`` does), so that ``--physics-helper auto`` is off for both rather than on for whichever started first.
+
+One result file per run, ``--out``/``<snippet|train>_seed<S>.json``, written when its evaluation is done; a run
+with a result is skipped, a trained run (``runs/<name>/trained.json``) is only evaluated again, an unfinished one
 starts again from scratch. The wall times and metrics are printed side by side and written to ``summary.md``.
 """
 
@@ -43,6 +46,8 @@ ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
 from gait_grid import TARGETS, meets  # noqa: E402
+
+from sb3_gae.zoo.physics_helper_option import TRAINERS_ENV  # noqa: E402
 
 ENV_ID = "GaeHumanoid-v0"
 DOC = ROOT / "docs" / "gae_trpo.md"
@@ -208,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs == 1:
         results = {key: run(*key, args, code) for key in keys}
     else:
+        os.environ[TRAINERS_ENV] = str(args.jobs)
         with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {key: pool.submit(run, *key, args, code) for key in keys}
             results = {key: future.result() for key, future in futures.items()}

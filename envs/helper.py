@@ -19,7 +19,9 @@ any processor. The helper spins ``spin_s`` after each step, then sleeps in ``pol
 Every wait of the caller has a deadline (``timeout_s``): a helper that has exited (or is a zombie) is reported
 at once as a ``RuntimeError`` naming its pid and exit code, one that has not answered by the deadline (stopped
 by ``SIGSTOP``, a debugger or a frozen cgroup, or starved) as a ``RuntimeError`` naming its pid and its state
-(``/proc/<pid>/stat``: ``T (stopped)``, ...). A MuJoCo error in the helper's rollout comes back as
+(``/proc/<pid>/stat``: ``T (stopped)``, ...). Time the caller itself spends stopped (Ctrl-Z, a ``SIGSTOP`` of
+its process group, a suspended machine) does not count: a poll that returns over a second later than it asked
+moves the deadline by that much. A MuJoCo error in the helper's rollout comes back as
 ``mujoco.FatalError`` with MuJoCo's message.
 
 The helper runs ``python -c`` with ``SIGINT`` blocked across the exec and then ignored (Ctrl-C reaches the whole
@@ -66,6 +68,8 @@ _BOOT = (
 )
 #: how often a blocked wait looks at the other process (s)
 _CHECK_EVERY_S = 0.1
+#: a poll that returns this much later than asked means this process was stopped, not the helper slow (s)
+_SUSPENDED_AFTER_S = 1.0
 _STATES = {
     "R": "running",
     "S": "sleeping",
@@ -307,7 +311,14 @@ class PhysicsHelper:
                 remaining = deadline - time.monotonic()
                 if remaining <= 0:
                     self._missed_deadline(target)
-                if not self._poller.poll(math.ceil(1000 * min(remaining, _CHECK_EVERY_S))):
+                asked = min(remaining, _CHECK_EVERY_S)
+                slept = time.monotonic()
+                if not self._poller.poll(math.ceil(1000 * asked)):
+                    # a poll that overslept by far: this process was stopped (Ctrl-Z, SIGSTOP of its process group)
+                    # or suspended; that time is not the helper's, so the deadline moves by it
+                    overslept = time.monotonic() - slept - asked
+                    if overslept > _SUSPENDED_AFTER_S:
+                        deadline += overslept
                     self.check_alive()
                     continue
             answer = os.read(self._done, 4096)
@@ -399,8 +410,11 @@ class PhysicsHelper:
             self._memory = None
 
     def __del__(self) -> None:
-        with contextlib.suppress(Exception):  # at interpreter exit, modules may be gone already
+        # not contextlib.suppress: at interpreter exit, modules (contextlib among them) may be None already
+        try:  # noqa: SIM105
             self.close()
+        except Exception:
+            pass
 
 
 def _spawn(config: dict[str, Any], fds: tuple[int, ...]) -> subprocess.Popen[bytes]:

@@ -107,6 +107,45 @@ def test_a_stopped_helper_raises_within_the_deadline() -> None:
 
 
 @pytest.mark.slow
+def test_a_stopped_process_group_goes_on_after_sigcont() -> None:
+    """SIGSTOP the whole process group (Ctrl-Z) for longer than the helper's deadline, then SIGCONT (fg): the steps go
+    on, since the time this process was stopped is not the helper's (a helper stopped alone still raises, above)."""
+    script = (
+        "import sys, time, numpy as np\n"
+        "from gae_envs.vector import GaeHumanoidVectorEnv\n"
+        "env = GaeHumanoidVectorEnv(num_envs=2, helper_process=True)\n"
+        "env.reset(seed=0)\n"
+        "env.helper.timeout_s = 2.0\n"
+        "env.step(np.zeros((2, 10)))\n"
+        "print(env.helper.pid, flush=True)\n"
+        "end = time.monotonic() + 6.0\n"
+        "while time.monotonic() < end:\n"
+        "    env.step(np.zeros((2, 10)))\n"
+        "env.close()\n"
+        "print('done', flush=True)\n"
+    )
+    child = _python(script, start_new_session=True)
+    assert child.stdout is not None
+    try:
+        helper_pid = int(child.stdout.readline())
+        time.sleep(0.5)
+        os.kill(helper_pid, signal.SIGSTOP)  # the parent now waits in its poll for the helper's answer
+        time.sleep(0.3)
+        os.killpg(child.pid, signal.SIGSTOP)  # Ctrl-Z while it waits
+        time.sleep(3.0)  # longer than the deadline
+        os.kill(child.pid, signal.SIGCONT)  # the parent goes on first (as when the helper gets no core at once) ...
+        time.sleep(0.3)
+        os.killpg(child.pid, signal.SIGCONT)  # ... and the rest of the group (``fg``), the helper with it, later
+        out, err = child.communicate(timeout=60)
+    finally:
+        if child.poll() is None:
+            os.killpg(child.pid, signal.SIGKILL)
+            child.communicate()
+    assert child.returncode == 0, err
+    assert out.strip() == "done"
+
+
+@pytest.mark.slow
 def test_a_process_group_kill_leaves_no_shared_memory() -> None:
     """SIGKILL the whole process group of a process stepping a batch with a helper: both die, /dev/shm keeps no
     segment of theirs."""

@@ -11,7 +11,7 @@ import sys
 
 import optuna
 import pytest
-from optuna.storages import JournalStorage, RDBStorage, RetryFailedTrialCallback, fail_stale_trials
+from optuna.storages import JournalStorage, RDBStorage, fail_stale_trials
 from optuna.storages.journal import JournalFileBackend
 from optuna.trial import TrialState
 
@@ -55,8 +55,11 @@ def test_rdb_heartbeat_waits_for_its_grace_period(tmp_path):
     dead pid on this host at once, on the same storage."""
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     url = f"sqlite:///{tmp_path / 'optuna.db'}"
-    retry = RetryFailedTrialCallback(max_retry=1)
-    storage = RDBStorage(url, heartbeat_interval=1, grace_period=60, failed_trial_callback=retry)
+    if hasattr(optuna.storages, "RetryHeartbeatStaleTrialCallback"):  # Optuna >= 4.9 (the older names are deprecated)
+        retry = {"heartbeat_stale_trial_callback": optuna.storages.RetryHeartbeatStaleTrialCallback(max_retry=1)}
+    else:
+        retry = {"failed_trial_callback": optuna.storages.RetryFailedTrialCallback(max_retry=1)}
+    storage = RDBStorage(url, heartbeat_interval=1, grace_period=60, **retry)
     study = optuna.create_study(storage=storage)
     trial = study.ask()
     storage.record_heartbeat(trial._trial_id)  # the worker beat once, then was killed

@@ -11,9 +11,10 @@ An attempt whose worker is gone (a dead pid on this host, or a heartbeat that ha
 seconds, as seen by the observer's own clock) is stale: the next worker creates attempt ``k + 1`` and continues
 the cell from its last checkpoint. Cells added to the grid have no attempt yet, so they are simply run.
 
-Why these claims are written here rather than taken from Optuna's heartbeat and failed-trial retry
-(``RDBStorage(heartbeat_interval=..., grace_period=..., failed_trial_callback=RetryFailedTrialCallback(...))`` with
-``optuna.storages.fail_stale_trials``), as ``tests/test_sweep_store.py`` shows:
+Why these claims are written here rather than taken from Optuna's heartbeat and stale-trial retry
+(``RDBStorage(heartbeat_interval=..., grace_period=..., heartbeat_stale_trial_callback=...)`` with
+``RetryHeartbeatStaleTrialCallback`` and ``optuna.storages.fail_stale_trials``), as ``tests/test_sweep_store.py``
+shows:
 
 - Optuna's heartbeat exists only for an RDB: its ``JournalStorage`` (Optuna 5.1) is no ``BaseHeartbeat``, and
   ``fail_stale_trials`` does nothing on it. A sweep on one machine keeps its claims in a journal file

@@ -5,9 +5,11 @@
 
 The snippet is read byte for byte from ``docs/gae_trpo.md``, between its ``python-line snippet`` markers, and run
 with ``python -c`` in its own folder, with only its seed (``seed=0`` -> ``seed=S``) and, when ``--steps`` is not the
-budget the snippet names, that budget substituted. Beside it runs the command the docs compare it with,
-``sb3-gae train --algo gae_trpo --env GaeHumanoid-v0 --seed S`` (``-f`` its folder, ``-n`` when ``--steps`` is
-given; ``--train-args`` appends options), with its default evaluations every 25 000 steps in its wall time.
+budget the snippet names, that budget substituted. Beside it runs the robot's command of the README,
+``sb3-gae train --algo gae_trpo --env GaeHumanoid-v0 --seed S --eval-freq 500000 --n-eval-envs 5`` (``-f`` its
+folder, ``-n`` when ``--steps`` is given; ``--train-args`` replaces the evaluation options), its evaluations in its
+wall time (the snippet evaluates nothing while it trains; at rl-zoo3's default of every 25 000 steps, 5 episodes,
+the evaluations would cost the command more than its training).
 
 Each final model then plays ``--episodes`` deterministic episodes through ``gait_report.evaluate`` (the path of
 ``gait_grid.py``: seeds 1000, 1001, ..., the episode length and the mean forward speed), the snippet's from its zip
@@ -55,6 +57,8 @@ START = "<!-- python-line snippet: start -->"
 END = "<!-- python-line snippet: end -->"
 SEED = re.compile(r"\bseed=0\b")
 LEARN = re.compile(r"\.learn\((\d[\d_]*)\)")
+#: the README's options of the robot's command (its evaluations)
+TRAIN_ARGS = "--eval-freq 500000 --n-eval-envs 5"
 #: the snippet's model file in its folder (``model.save("humanoid")``)
 SNIPPET_MODEL = "humanoid.zip"
 
@@ -197,7 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--episodes", type=int, default=10, help="deterministic evaluation episodes per run")
     parser.add_argument("--out", type=Path, default=HERE / "results" / "python_line")
-    parser.add_argument("--train-args", default="", help="options appended to the sb3-gae train command")
+    parser.add_argument(
+        "--train-args", default=TRAIN_ARGS, help=f"options appended to the sb3-gae train command (default: {TRAIN_ARGS})"
+    )
     parser.add_argument("--jobs", type=int, default=1, help="runs trained at once, in separate processes (1 or 2)")
     args = parser.parse_args(argv)
     if args.steps < 1:

@@ -130,7 +130,10 @@ def test_python_line_grid_ends_at_the_recipe():
     from sb3_gae.zoo.registry import hyperparams_dir
 
     grid = load_grid(Path(__file__).resolve().parents[1] / "benchmarks" / "grids" / "python_line_gait.yml")
-    entries = [zoo_entry(c) for c in cells(grid) if c.seed == 0]
+    # the numbered variants are the chain; "env route: ..." tries the env's own scaling instead of VecNormalize
+    entries = [zoo_entry(c) for c in cells(grid) if c.seed == 0 and c.label[0].isdigit()]
+    (route,) = [zoo_entry(c) for c in cells(grid) if c.seed == 0 and c.label.startswith("env route")]
+    assert route["env_kwargs"] == {"exclude_current_positions_from_observation": True} and "normalize" not in route
     assert entries[0] == {"policy": "MlpPolicy", "n_timesteps": 5_000_000}
     for before, after in itertools.pairwise(entries):
         kept = {k: v for k, v in before.items() if k != "n_steps"}

@@ -4,6 +4,9 @@
 # time, each variant keeping the ones before it; the last variant is the recipe itself. 2 seeds x 5e6 steps, where
 # the recipe's gait already shows; then `benchmarks/gait_grid.py` evaluates each final policy on the gait metric
 # (deterministic episodes: length and forward speed; target >= 800 steps at >= 1.0 m/s).
+# The other way round, "env route": variant 3 with the env itself better scaled instead of VecNormalize, its
+# unbounded root x-y position left out of the observation (Gymnasium's keyword; the rest is of order 1 or a
+# velocity).
 #   OMP_NUM_THREADS=1 sb3-gae sweep run benchmarks/grids/python_line_gait.yml --out benchmarks/results/python_line_gait --workers 2
 #   MUJOCO_GL=egl python benchmarks/gait_grid.py benchmarks/grids/python_line_gait.yml --out benchmarks/results/python_line_gait
 name: python_line_gait
@@ -21,3 +24,6 @@ variants:
   - {label: "5 + log-std -0.5", algo: gae_trpo, params: &log_std {<<: *normalized, policy_kwargs: {log_std_init: -0.5}}}
   - {label: "6 + lambda 0.98", algo: gae_trpo, params: &lam {<<: *log_std, gae_lambda: 0.98}}
   - {label: "7 + curvature on every 5th state (the recipe)", algo: gae_trpo, params: {<<: *lam, curvature_sub_sampling_factor: 5}}
+  - label: "env route: 3 + positions out of the observation (no VecNormalize)"
+    algo: gae_trpo
+    params: {<<: *batched, env_kwargs: {exclude_current_positions_from_observation: true}}

@@ -155,6 +155,23 @@ def test_make_model_helper_closes_with_the_env():
     assert helper.pid is None
 
 
+def test_auto_leaves_the_helper_off_where_the_trainers_fill_the_cores_and_says_so(monkeypatch, capsys):
+    """``physics_helper="auto"`` (the default) is off when the cores are all taken by trainers (``SB3_GAE_TRAINERS``,
+    as a sweep's workers set it), and stderr says why in the Python API's own words."""
+    from sb3_gae.zoo import make_model
+    from sb3_gae.zoo.physics_helper_option import TRAINERS_ENV
+
+    monkeypatch.setenv(TRAINERS_ENV, "1000")  # more trainers than any machine has half-cores
+    model = make_model(HUMANOID, seed=0, verbose=0, n_envs=2, n_steps=8)
+    try:
+        assert model.env.unwrapped.vector_env.helper is None
+    finally:
+        model.env.close()
+    err = capsys.readouterr().err
+    assert "sb3_gae.zoo.make_model: physics_helper=auto: off, 1000 trainers share the" in err
+    assert "sb3-gae train" not in err
+
+
 def _pendulum_model(normalize: bool) -> tuple[GAETRPO, Any, np.ndarray]:
     env = make_vec_env("Pendulum-v1", n_envs=2, seed=0)
     if normalize:

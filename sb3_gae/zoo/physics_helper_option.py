@@ -30,7 +30,9 @@ TRAINERS_ENV = "SB3_GAE_TRAINERS"
 
 
 @contextlib.contextmanager
-def physics_helper(value: str, algo: str, env_id: str, batched: bool) -> Iterator[bool]:
+def physics_helper(
+    value: str, algo: str, env_id: str, batched: bool, *, who: str = "sb3-gae train: --physics-helper "
+) -> Iterator[bool]:
     """
     Resolve ``--physics-helper`` for one ``sb3-gae train`` run, holding its CPU slots until the ``with`` ends.
 
@@ -42,6 +44,7 @@ def physics_helper(value: str, algo: str, env_id: str, batched: bool) -> Iterato
     :param algo: the run's algorithm (rl-zoo3's ``--algo``)
     :param env_id: the run's env id
     :param batched: whether the GAE robots run batched (``--vec-env dummy``)
+    :param who: how the messages on stderr name the option (``make_model`` names its argument)
     :return: (yields) whether the training env uses the helper
     """
     if value not in CHOICES:
@@ -62,7 +65,7 @@ def physics_helper(value: str, algo: str, env_id: str, batched: bool) -> Iterato
     trainers = _trainers()
     if value == "auto" and total < 2 * trainers:
         print(
-            f"sb3-gae train: --physics-helper auto: off, {trainers} trainers share the {total} cores this process may "
+            f"{who}auto: off, {trainers} trainers share the {total} cores this process may "
             f"run on ({TRAINERS_ENV}); a helper needs a core of its own",
             file=sys.stderr,
         )
@@ -73,15 +76,15 @@ def physics_helper(value: str, algo: str, env_id: str, batched: bool) -> Iterato
         slots = claim_cpu_slots(1, total=total)
     if value == "auto":
         if slots is None and total < 2:
-            print(f"sb3-gae train: --physics-helper auto: off, this process may run on {total} core", file=sys.stderr)
+            print(f"{who}auto: off, this process may run on {total} core", file=sys.stderr)
         elif slots is None:
             print(
-                f"sb3-gae train: --physics-helper auto: off, no 2 of the {total} CPU slots are free (other trainers "
+                f"{who}auto: off, no 2 of the {total} CPU slots are free (other trainers "
                 f"and their helpers spin on those cores; the slots' lock files are in {cpu_slot_folder()})",
                 file=sys.stderr,
             )
         else:
-            print(f"sb3-gae train: --physics-helper auto: on (CPU slots {slots.indices} of {total})", file=sys.stderr)
+            print(f"{who}auto: on (CPU slots {slots.indices} of {total})", file=sys.stderr)
     try:
         yield value == "on" or slots is not None
     finally:

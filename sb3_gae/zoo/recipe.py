@@ -164,7 +164,11 @@ def make_model(
     kwargs = {"tensorboard_log": tensorboard_log, "verbose": verbose, "device": device}
     stack = contextlib.ExitStack()  # the helper's CPU slots: held until the env is closed with _close
     try:
-        helper = stack.enter_context(physics_helper_option.physics_helper(physics_helper, ALGO_NAME, env_id, batched=True))
+        helper = stack.enter_context(
+            physics_helper_option.physics_helper(
+                physics_helper, ALGO_NAME, env_id, batched=True, who="sb3_gae.zoo.make_model: physics_helper="
+            )
+        )
         manager = _manager(env_id, seed, overrides, log_folder, helper_process=helper, **kwargs)
         if log_folder is not None:
             os.makedirs(log_folder, exist_ok=True)

@@ -1,15 +1,17 @@
 """The documented Python snippet against ``sb3-gae train``, on the gait metric, 3 seeds each, on one machine.
 
-    MUJOCO_GL=egl python benchmarks/python_line.py                          # the recipe's budget, seeds 0 1 2
+    MUJOCO_GL=egl python benchmarks/python_line.py --jobs 2                 # the recipe's budget, seeds 0 1 2
+    MUJOCO_GL=egl python benchmarks/python_line.py --jobs 2 --env GaeTARS-v0  # TARS: its id and its budget
     MUJOCO_GL=egl python benchmarks/python_line.py --steps 20000 --seeds 0  # a quick check of the script
 
 The snippet is read byte for byte from ``docs/gae_trpo.md``, between its ``python-line snippet`` markers, and run
-with ``python -c`` in its own folder, with only its seed (``seed=0`` -> ``seed=S``) and, when ``--steps`` is not the
-budget the snippet names, that budget substituted. Beside it runs the robot's command of the README,
-``sb3-gae train --algo gae_trpo --env GaeHumanoid-v0 --seed S --eval-freq 500000 --n-eval-envs 5`` (``-f`` its
-folder, ``-n`` when ``--steps`` is given; ``--train-args`` replaces the evaluation options), its evaluations in its
-wall time (the snippet evaluates nothing while it trains; at rl-zoo3's default of every 25 000 steps, 5 episodes,
-the evaluations would cost the command more than its training).
+with ``python -c`` in its own folder, with only its seed (``seed=0`` -> ``seed=S``), for ``--env GaeTARS-v0`` its
+env id, and, when ``--steps`` is not the budget the snippet names, that budget (by default the env's zoo budget)
+substituted. Beside it runs the robot's command of the README, ``sb3-gae train --algo gae_trpo --env ENV --seed S
+--eval-freq 500000 --n-eval-envs 5`` (``-f`` its folder, ``-n`` when ``--steps`` is not the env's zoo budget;
+``--train-args`` replaces the evaluation options), its evaluations in its wall time (the snippet evaluates nothing
+while it trains; at rl-zoo3's default of every 25 000 steps, 5 episodes, the evaluations would cost the command
+more than its training).
 
 Each final model then plays ``--episodes`` deterministic episodes through ``gait_report.evaluate`` (the path of
 ``gait_grid.py``: seeds 1000, 1001, ..., the episode length and the mean forward speed), the snippet's from its zip
@@ -49,6 +51,7 @@ sys.path.insert(0, str(HERE))
 
 from gait_grid import TARGETS, meets  # noqa: E402
 
+from sb3_gae.zoo import recipe_timesteps  # noqa: E402
 from sb3_gae.zoo.physics_helper_option import TRAINERS_ENV  # noqa: E402
 
 ENV_ID = "GaeHumanoid-v0"
@@ -83,19 +86,22 @@ def budget(code: str) -> int:
     return int(found[0].replace("_", ""))
 
 
-def program(code: str, seed: int, steps: int) -> str:
-    """The snippet with ``seed=0`` made ``seed=<seed>`` and, when ``steps`` differs from its budget, that budget."""
+def program(code: str, seed: int, steps: int, env_id: str = ENV_ID) -> str:
+    """The snippet with ``seed=0`` made ``seed=<seed>``, its env id made ``env_id`` and, when ``steps`` differs from
+    its budget, that budget."""
     if len(SEED.findall(code)) != 1:
         raise ValueError("the snippet must name seed=0 once (the seed this benchmark substitutes)")
-    code = SEED.sub(f"seed={seed}", code)
+    if code.count(f'"{ENV_ID}"') != 1:
+        raise ValueError(f'the snippet must name "{ENV_ID}" once (the env id this benchmark substitutes)')
+    code = SEED.sub(f"seed={seed}", code).replace(f'"{ENV_ID}"', f'"{env_id}"')
     if steps != budget(code):
         code = LEARN.sub(f".learn({steps})", code)
     return code
 
 
-def train_command(seed: int, folder: Path, steps: int | None, extra: list[str]) -> list[str]:
-    """``sb3-gae train --algo gae_trpo --env GaeHumanoid-v0 --seed S -f FOLDER`` (``-n``, ``extra``)."""
-    command = ["sb3-gae", "train", "--algo", "gae_trpo", "--env", ENV_ID, "--seed", str(seed), "-f", str(folder)]
+def train_command(seed: int, folder: Path, steps: int | None, extra: list[str], env_id: str = ENV_ID) -> list[str]:
+    """``sb3-gae train --algo gae_trpo --env ENV_ID --seed S -f FOLDER`` (``-n``, ``extra``)."""
+    command = ["sb3-gae", "train", "--algo", "gae_trpo", "--env", env_id, "--seed", str(seed), "-f", str(folder)]
     if steps is not None:
         command += ["-n", str(steps)]
     return command + extra
@@ -122,12 +128,12 @@ def train(kind: str, seed: int, args: argparse.Namespace, code: str) -> tuple[Pa
         shutil.rmtree(folder)  # an unfinished run of this script: from scratch
     folder.mkdir(parents=True)
     if kind == "snippet":
-        source = program(code, seed, args.steps)
+        source = program(code, seed, args.steps, args.env)
         argv = [sys.executable, "-c", source]
         record: dict[str, Any] = {"program": source}
     else:
-        steps = None if args.steps == budget(code) else args.steps
-        command = train_command(seed, folder / "logs", steps, shlex.split(args.train_args))
+        steps = None if args.steps == recipe_timesteps(args.env) else args.steps
+        command = train_command(seed, folder / "logs", steps, shlex.split(args.train_args), args.env)
         argv = [sys.executable, "-m", "sb3_gae", *command[1:]]
         record = {"command": shlex.join(command)}
     print(f"{kind} seed {seed}: training ({record.get('command') or 'the snippet'})", flush=True)
@@ -136,17 +142,17 @@ def train(kind: str, seed: int, args: argparse.Namespace, code: str) -> tuple[Pa
     return folder, record
 
 
-def model_files(kind: str, folder: Path) -> dict[str, Any]:
+def model_files(kind: str, folder: Path, env_id: str = ENV_ID) -> dict[str, Any]:
     """What ``gait_report.evaluate`` needs: the snippet's zip alone, or the command's run folder's model and statistics."""
     from gait_report import find_files
 
     from sb3_gae.zoo.runs import run_folders
 
     if kind == "snippet":
-        return {"env": ENV_ID, "env_kwargs": {}, "model": folder / SNIPPET_MODEL, "vecnormalize": None}
-    found = run_folders(str(folder / "logs"), "gae_trpo", ENV_ID)
+        return {"env": env_id, "env_kwargs": {}, "model": folder / SNIPPET_MODEL, "vecnormalize": None}
+    found = run_folders(str(folder / "logs"), "gae_trpo", env_id)
     if not found:
-        raise FileNotFoundError(f"no run folder of gae_trpo/{ENV_ID} in {folder / 'logs'}")
+        raise FileNotFoundError(f"no run folder of gae_trpo/{env_id} in {folder / 'logs'}")
     return find_files(Path(found[-1]))
 
 
@@ -161,21 +167,21 @@ def run(kind: str, seed: int, args: argparse.Namespace, code: str) -> dict[str, 
             raise SystemExit(f"{path} is a run of {done['steps']} steps, not --steps {args.steps}: use another --out")
         return done
     folder, trained = train(kind, seed, args, code)
-    evaluation, _ = evaluate(model_files(kind, folder), args.episodes, every=0, width=64, height=48)
+    evaluation, _ = evaluate(model_files(kind, folder, args.env), args.episodes, every=0, width=64, height=48)
     mean = evaluation["mean"]
-    result = {"kind": kind, "env": ENV_ID, "seed": seed, "steps": args.steps, **trained}
+    result = {"kind": kind, "env": args.env, "seed": seed, "steps": args.steps, **trained}
     result["episodes"] = evaluation["episodes"]
     result["mean"] = mean
-    result["meets_target"] = meets(mean["length"], mean["forward_speed"], TARGETS[ENV_ID])
+    result["meets_target"] = meets(mean["length"], mean["forward_speed"], TARGETS[args.env])
     path.write_text(json.dumps(result, indent=1) + "\n")
     return result
 
 
-def table(results: dict[tuple[str, int], dict[str, Any]], seeds: list[int]) -> str:
+def table(results: dict[tuple[str, int], dict[str, Any]], seeds: list[int], env_id: str = ENV_ID) -> str:
     """Wall time, episode length and forward speed of the snippet and the command, per seed, side by side."""
-    length, speed = TARGETS[ENV_ID]
+    length, speed = TARGETS[env_id]
     lines = [
-        f"{ENV_ID}, deterministic episodes of each final model; target ≥ {length:.0f} steps at ≥ {speed:g} m/s (✓)",
+        f"{env_id}, deterministic episodes of each final model; target ≥ {length:.0f} steps at ≥ {speed:g} m/s (✓)",
         "",
         "| seed | snippet: wall s | length | m/s | `sb3-gae train`: wall s | length | m/s |",
         "| --- | --- | --- | --- | --- | --- | --- |",
@@ -197,15 +203,20 @@ def table(results: dict[tuple[str, int], dict[str, Any]], seeds: list[int]) -> s
 def main(argv: list[str] | None = None) -> int:
     code = snippet()
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=budget(code), help="training steps (default: the snippet's budget)")
+    parser.add_argument("--env", default=ENV_ID, choices=sorted(TARGETS), help=f"the robot (default: {ENV_ID})")
+    parser.add_argument("--steps", type=int, help="training steps (default: the env's zoo budget, the snippet's)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--episodes", type=int, default=10, help="deterministic evaluation episodes per run")
-    parser.add_argument("--out", type=Path, default=HERE / "results" / "python_line")
+    parser.add_argument("--out", type=Path, help="default: results/python_line (results/python_line_tars for TARS)")
     parser.add_argument(
         "--train-args", default=TRAIN_ARGS, help=f"options appended to the sb3-gae train command (default: {TRAIN_ARGS})"
     )
     parser.add_argument("--jobs", type=int, default=1, help="runs trained at once, in separate processes (1 or 2)")
     args = parser.parse_args(argv)
+    if args.steps is None:
+        args.steps = recipe_timesteps(args.env)
+    if args.out is None:
+        args.out = HERE / "results" / ("python_line" if args.env == ENV_ID else "python_line_tars")
     if args.steps < 1:
         parser.error(f"--steps must be >= 1, got {args.steps}")
     if args.episodes < 1:
@@ -223,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {key: pool.submit(run, *key, args, code) for key in keys}
             results = {key: future.result() for key, future in futures.items()}
-    text = table(results, args.seeds)
+    text = table(results, args.seeds, args.env)
     (args.out / "summary.md").write_text(text)
     print(text)
     return 0

@@ -261,16 +261,20 @@ def test_the_documented_snippet_is_the_benchmarks(monkeypatch):
     assert changed == code.replace("seed=0", "seed=2").replace("15_000_000", "20000")
     command = python_line.train_command(1, Path("f"), None, [])
     assert command == ["sb3-gae", "train", "--algo", "gae_trpo", "--env", HUMANOID, "--seed", "1", "-f", "f"]
+    # TARS: its id and its own budget in the same block
+    tars = python_line.program(code, 1, recipe_timesteps("GaeTARS-v0"), "GaeTARS-v0")
+    budget = f"{recipe_timesteps('GaeTARS-v0')}"
+    assert tars == code.replace("seed=0", "seed=1").replace(HUMANOID, "GaeTARS-v0").replace("15_000_000", budget)
 
 
 @pytest.mark.slow  # about a minute: two trainings of two iterations
 def test_benchmark_runs_both_lines_alike(monkeypatch, tmp_path):
-    """benchmarks/python_line.py at a tiny budget: the snippet and the command train the same policy (the same
-    evaluation episodes), and a second call reuses the results."""
+    """benchmarks/python_line.py at a tiny budget, both at once: the snippet and the command train the same policy
+    (the same evaluation episodes), and a second call reuses the results."""
     monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
     import python_line
 
-    argv = ["--steps", "20000", "--seeds", "0", "--episodes", "1", "--out", str(tmp_path)]
+    argv = ["--steps", "20000", "--seeds", "0", "--episodes", "1", "--out", str(tmp_path), "--jobs", "2"]
     assert python_line.main(argv) == 0
     snippet = (tmp_path / "snippet_seed0.json").read_text()
     command = (tmp_path / "train_seed0.json").read_text()

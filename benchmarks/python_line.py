@@ -3,6 +3,8 @@
     MUJOCO_GL=egl python benchmarks/python_line.py --jobs 2                 # the recipe's budget, seeds 0 1 2
     MUJOCO_GL=egl python benchmarks/python_line.py --jobs 2 --env GaeTARS-v0  # TARS: its id and its budget
     MUJOCO_GL=egl python benchmarks/python_line.py --steps 20000 --seeds 0  # a quick check of the script
+    MUJOCO_GL=egl python benchmarks/python_line.py --kinds train --seeds 0 --out benchmarks/results/python_line_alone
+                                                                            # the command alone on the machine
 
 The snippet is read byte for byte from ``docs/gae_trpo.md``, between its ``python-line snippet`` markers, and run
 with ``python -c`` in its own folder, with only its seed (``seed=0`` -> ``seed=S``), for ``--env GaeTARS-v0`` its
@@ -62,6 +64,8 @@ SEED = re.compile(r"\bseed=0\b")
 LEARN = re.compile(r"\.learn\((\d[\d_]*)\)")
 #: the README's options of the robot's command (its evaluations)
 TRAIN_ARGS = "--eval-freq 500000 --n-eval-envs 5"
+#: the two lines: the documented snippet and the README's command
+KINDS = ("snippet", "train")
 #: the snippet's model file in its folder (``model.save("humanoid")``)
 SNIPPET_MODEL = "humanoid.zip"
 
@@ -177,24 +181,28 @@ def run(kind: str, seed: int, args: argparse.Namespace, code: str) -> dict[str, 
     return result
 
 
-def table(results: dict[tuple[str, int], dict[str, Any]], seeds: list[int], env_id: str = ENV_ID) -> str:
-    """Wall time, episode length and forward speed of the snippet and the command, per seed, side by side."""
+def table(
+    results: dict[tuple[str, int], dict[str, Any]], seeds: list[int], env_id: str = ENV_ID, kinds: tuple[str, ...] = KINDS
+) -> str:
+    """Wall time, episode length and forward speed of the snippet and the command (those run), per seed."""
     length, speed = TARGETS[env_id]
+    names = {"snippet": "snippet", "train": "`sb3-gae train`"}
+    header = ["seed"] + [f"{names[kind]}: {column}" for kind in kinds for column in ("wall s", "length", "m/s")]
     lines = [
         f"{env_id}, deterministic episodes of each final model; target ≥ {length:.0f} steps at ≥ {speed:g} m/s (✓)",
         "",
-        "| seed | snippet: wall s | length | m/s | `sb3-gae train`: wall s | length | m/s |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| " + " | ".join(header) + " |",
+        "|" + " --- |" * len(header),
     ]
     for seed in seeds:
         row = [str(seed)]
-        for kind in ("snippet", "train"):
+        for kind in kinds:
             result = results[(kind, seed)]
             tick = " ✓" if result["meets_target"] else ""
             mean = result["mean"]
             row += [f"{result['wall_s']:.0f}", f"{mean['length']:.0f}", f"{mean['forward_speed']:.2f}{tick}"]
         lines.append("| " + " | ".join(row) + " |")
-    for kind in ("snippet", "train"):
+    for kind in kinds:
         met = sum(results[(kind, seed)]["meets_target"] for seed in seeds)
         lines.append(f"\n{kind}: the target met on {met} of {len(seeds)} seeds")
     return "\n".join(lines) + "\n"
@@ -212,6 +220,7 @@ def main(argv: list[str] | None = None) -> int:
         "--train-args", default=TRAIN_ARGS, help=f"options appended to the sb3-gae train command (default: {TRAIN_ARGS})"
     )
     parser.add_argument("--jobs", type=int, default=1, help="runs trained at once, in separate processes (1 or 2)")
+    parser.add_argument("--kinds", nargs="+", choices=KINDS, default=list(KINDS), help="which lines to run (default: both)")
     args = parser.parse_args(argv)
     if args.steps is None:
         args.steps = recipe_timesteps(args.env)
@@ -226,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.jobs not in (1, 2):
         parser.error(f"--jobs must be 1 or 2, got {args.jobs}")
     args.out.mkdir(parents=True, exist_ok=True)
-    keys = [(kind, seed) for seed in args.seeds for kind in ("snippet", "train")]
+    keys = [(kind, seed) for seed in args.seeds for kind in KINDS if kind in args.kinds]
     if args.jobs == 1:
         results = {key: run(*key, args, code) for key in keys}
     else:
@@ -234,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
         with ProcessPoolExecutor(args.jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {key: pool.submit(run, *key, args, code) for key in keys}
             results = {key: future.result() for key, future in futures.items()}
-    text = table(results, args.seeds, args.env)
+    text = table(results, args.seeds, args.env, tuple(k for k in KINDS if k in args.kinds))
     (args.out / "summary.md").write_text(text)
     print(text)
     return 0

@@ -35,6 +35,7 @@ import argparse
 import json
 import multiprocessing
 import os
+import platform
 import re
 import shlex
 import shutil
@@ -53,6 +54,7 @@ sys.path.insert(0, str(HERE))
 
 from gait_grid import TARGETS, meets  # noqa: E402
 
+from sb3_gae.sweeps.cell import package_versions  # noqa: E402
 from sb3_gae.zoo import recipe_timesteps  # noqa: E402
 from sb3_gae.zoo.physics_helper_option import TRAINERS_ENV  # noqa: E402
 
@@ -177,6 +179,8 @@ def run(kind: str, seed: int, args: argparse.Namespace, code: str) -> dict[str, 
     result["episodes"] = evaluation["episodes"]
     result["mean"] = mean
     result["meets_target"] = meets(mean["length"], mean["forward_speed"], TARGETS[args.env])
+    result["versions"] = package_versions()
+    result["hardware"] = {"machine": platform.machine(), "platform": platform.platform(), "cpus": os.cpu_count()}
     path.write_text(json.dumps(result, indent=1) + "\n")
     return result
 

@@ -221,7 +221,7 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
         "zoo_entry": configured_entry(cell, folder),  # what the run was configured with (see stale_results)
         "wall_s": float(curve[-1]["wall_s"]) if curve else time.perf_counter() - start,
         "curve": curve,
-        "versions": _versions(),
+        "versions": package_versions(),
         "hardware": {"machine": platform.machine(), "platform": platform.platform(), "cpus": os.cpu_count()},
         "command": " ".join(sys.argv),
     }
@@ -231,7 +231,7 @@ def run_cell(cell: Cell, grid: dict[str, Any], out: Path) -> dict[str, Any]:
     return result
 
 
-def _versions() -> dict[str, str]:
+def package_versions() -> dict[str, str]:
     """The packages a cell's numbers depend on (the physics and the numerics included), and Python."""
     from importlib.metadata import PackageNotFoundError, version
 

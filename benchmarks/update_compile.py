@@ -19,10 +19,10 @@ profile's calls per step, scaled to the entry's budget, times each piece's savin
 times paid once per run, against the profile's wall time scaled the same way: the end-to-end gain that compiling
 all three could give at most (the rest of the run is unchanged). The 15 % rule asks for 1.15.
 
-    OMP_NUM_THREADS=1 python benchmarks/update_compile.py --env Hopper-v5 \\
-        --out benchmarks/results/speed/update_compile_hopper_v5.json
+    python benchmarks/update_compile.py --env Hopper-v5 --out benchmarks/results/speed/update_compile_hopper_v5.json
 
-Pause other work on the machine while it runs.
+Pause other work on the machine while it runs. Torch runs on the threads it is given (the command's default on this
+2-core machine: 2, as in the profile).
 """
 
 from __future__ import annotations
@@ -221,7 +221,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.steps < 1 or args.seconds <= 0:
         parser.error("--steps must be >= 1 and --seconds > 0")
-    th.set_num_threads(1)
     profile_path = (
         args.profile or HERE / "results" / "profiles" / f"update_{args.env.split('-')[0].lower()}_v5" / "double_backward.json"
     )
@@ -240,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
             "pieces": pieces,
             "projection": projection,
             "torch": th.__version__,
+            "torch_threads": th.get_num_threads(),
             "python": platform.python_version(),
             "machine": platform.machine(),
             "processor": platform.processor(),

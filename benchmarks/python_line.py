@@ -230,6 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         args.steps = recipe_timesteps(args.env)
     if args.out is None:
         args.out = HERE / "results" / ("python_line" if args.env == ENV_ID else "python_line_tars")
+    args.out = args.out.resolve()  # each run starts in its own folder: -f and the logs must not be relative
     if args.steps < 1:
         parser.error(f"--steps must be >= 1, got {args.steps}")
     if args.episodes < 1:

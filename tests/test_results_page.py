@@ -35,7 +35,7 @@ def outputs() -> dict[Path, str]:
 
 def test_the_page_and_the_readme_table_are_regenerated_byte_for_byte(outputs):
     """``make results`` leaves docs/results.md and README.md as committed (run it after changing a result file)."""
-    assert set(outputs) == {ROOT / "docs" / "results.md", ROOT / "README.md"}
+    assert set(outputs) == {ROOT / "docs" / "results.md", ROOT / "README.md", ROOT / "docs" / "gae_trpo.md"}
     for path, text in outputs.items():
         assert path.read_text(encoding="utf-8") == text, f"{path.relative_to(ROOT)} is stale: run `make results`"
     assert results_page.main(["--check"]) == 0

@@ -10,6 +10,7 @@ from __future__ import annotations
 import itertools
 import json
 import textwrap
+from collections.abc import Collection
 from pathlib import Path
 from typing import Any
 
@@ -139,7 +140,7 @@ def python_line_text() -> list[str]:
 
 
 def _ablation_rows(
-    settings: dict[str, Any], evals: dict[tuple[str, int], dict[str, Any]], trained: set[tuple[str, int]] = frozenset()
+    settings: dict[str, Any], evals: dict[tuple[str, int], dict[str, Any]], trained: Collection[tuple[str, int]] = ()
 ) -> list[list[str]]:
     """Per variant and seed: the evaluation's length and speed and the verdict, or what is missing."""
     body = []

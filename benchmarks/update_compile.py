@@ -78,7 +78,7 @@ class _MeanKL(th.nn.Module):
 class _Values(th.nn.Module):
     """The policy's values on ``observations``, shape (N,)."""
 
-    def __init__(self, policy: th.nn.Module) -> None:
+    def __init__(self, policy: Any) -> None:
         super().__init__()
         self.policy = policy
 
@@ -130,6 +130,7 @@ def _pieces(model: Any) -> dict[str, tuple[Callable[[], Any], Callable[..., Any]
         -1, *policy.observation_space.shape
     )
     curvature = every_kth(observations, model.curvature_sub_sampling_factor)
+    assert isinstance(curvature, th.Tensor)  # a Box observation space
     vector_actor = th.randn(sum(p.numel() for p in actor), generator=th.Generator().manual_seed(0))
     vector_critic = th.randn(sum(p.numel() for p in critic), generator=th.Generator().manual_seed(1))
 
@@ -149,8 +150,8 @@ def _pieces(model: Any) -> dict[str, tuple[Callable[[], Any], Callable[..., Any]
     eager_gauss_newton = gauss_newton_product_fn(policy.predict_values(curvature).flatten(), critic, sigma2, vf_damping)
 
     def gauss_newton(vector: th.Tensor) -> th.Tensor:
-        _, j_v = jvp(values_of, (critic_flat,), (vector,))
-        _, pull = vjp(values_of, critic_flat)
+        j_v = jvp(values_of, (critic_flat,), (vector,))[1]
+        pull = vjp(values_of, critic_flat)[1]
         return (pull(j_v)[0] / curvature.shape[0] + vf_damping * vector) / sigma2
 
     rollout = observations[: model.n_envs]
@@ -171,6 +172,10 @@ def _pieces(model: Any) -> dict[str, tuple[Callable[[], Any], Callable[..., Any]
     }
 
 
+def _bound(function: Callable[..., Any], args: tuple[Any, ...]) -> Callable[[], Any]:
+    return lambda: function(*args)
+
+
 def measure(env_id: str, seconds: float) -> dict[str, Any]:
     """Per-call times eager and compiled, the compile times and the largest difference of each product."""
     model = make_model(env_id, seed=0, physics_helper="off")
@@ -180,7 +185,7 @@ def measure(env_id: str, seconds: float) -> dict[str, Any]:
         compiled, compile_s = _compiled(function, *args)
         difference = None if answer is None else float((compiled(*args) - answer).abs().max() / answer.abs().max())
         eager_ms = _per_call_ms(eager, seconds)
-        compiled_ms = _per_call_ms(lambda compiled=compiled, args=args: compiled(*args), seconds)
+        compiled_ms = _per_call_ms(_bound(compiled, args), seconds)
         out[name] = {
             "eager_ms": eager_ms,
             "compiled_ms": compiled_ms,

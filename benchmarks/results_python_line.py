@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 import textwrap
 from collections.abc import Collection
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import Any
 
 import numpy as np
 from results_learning import GAIT_TARGETS
-from results_tables import RESULTS, ROOT, Row, Study, grid, provenance, read_json, rel, sci, span, table
+from results_tables import RESULTS, Row, Study, grid, provenance, read_json, rel, sci, span, table
 
 HUMANOID = "GaeHumanoid-v0"
 #: the humanoid's gait target, as the page words it
@@ -55,7 +56,8 @@ def python_line_study() -> Study:
     steps = {runs[key]["steps"] for key in runs}
     assert len(steps) == 1, steps
     snippet = runs["snippet", seeds[0]]["program"].replace(f"seed={seeds[0]}", "seed=0")
-    command = runs["train", seeds[0]]["command"].replace(f"{ROOT}/", "")  # the run's folder, from the repository
+    # the run's folder as recorded is absolute, where the runs were made: shown from the repository's root
+    command = re.sub(r"-f \S*?(benchmarks/results/)", r"-f \1", runs["train", seeds[0]]["command"])
     rows = [
         Row(
             f"The Python line (`make_model`), GaeHumanoid-v0, {len(seeds)} seeds",

@@ -189,7 +189,9 @@ def python_line_gait_study() -> Study:
         )
     met = {label: sum(r[4] == "met" for r in body if r[0] == label) for label in speeds}
     first = next((label for label in chain if met[label]), None)
-    verdict.append(f"- The first variant of the chain to meet the target on a seed: {first or 'none yet'}.")
+    done = len(evals) == len(body)
+    nobody = f"none at {sci(settings['n_timesteps'])} steps" if done else "none yet"
+    verdict.append(f"- The first variant of the chain to meet the target on a seed: {first or nobody}.")
     return Study(
         title="What the Python line is missing",
         compared=(

@@ -39,6 +39,13 @@ def _default_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
+def _kill_group_if_running(child: subprocess.Popen[str]) -> None:
+    """SIGKILL the process group of a child that a failed test left running (started with its own session)."""
+    if child.poll() is None:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.communicate()
+
+
 def _python(code: str, **kwargs: Any) -> subprocess.Popen[str]:
     """A child Python process running ``code``, stdout and stderr piped (text), with SIGINT at its default."""
     return subprocess.Popen(
@@ -138,9 +145,7 @@ def test_a_stopped_process_group_goes_on_after_sigcont() -> None:
         os.killpg(child.pid, signal.SIGCONT)  # ... and the rest of the group (``fg``), the helper with it, later
         out, err = child.communicate(timeout=60)
     finally:
-        if child.poll() is None:
-            os.killpg(child.pid, signal.SIGKILL)
-            child.communicate()
+        _kill_group_if_running(child)
     assert child.returncode == 0, err
     assert out.strip() == "done"
 
@@ -207,9 +212,7 @@ def test_ctrl_c_reaches_the_parent_only() -> None:
         os.killpg(child.pid, signal.SIGINT)
         out, err = child.communicate(timeout=60)
     finally:
-        if child.poll() is None:
-            os.killpg(child.pid, signal.SIGKILL)
-            child.communicate()
+        _kill_group_if_running(child)
     assert child.returncode == 0, err
     assert out.strip() == "closed"
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
